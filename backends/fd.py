@@ -1,0 +1,222 @@
+"""Second-order vertex-centred finite volumes (the ``fd`` backend).
+
+Nodes 0 = R_0 < … < R_N = 1 with every interface a node; node i owns the
+control volume [R_{i−½}, R_{i+½}] (midpoints; R_{−½} = 0, R_{N+½} = 1), split
+at R_i into left/right parts of reference volume V^L, V^R = ∫ R² dR, so an Lp
+jump at a node is integrated exactly by side. Per node, with the residuals of
+:mod:`edema_verify.scene`:
+
+    mass      Φ_{i+½} − Φ_{i−½} + Ĵ_i (Y − p_i)(Lp_L V^L + Lp_R V^R) + q_L V^L + q_R V^R = 0,
+              Φ_{j+½} = R_{j+½}² m̂ (p_{j+1} − p_j)/h_j,   Φ_{−½} = 0 (regularity),
+              Φ_{N+½} = −ĉ_N Γ (p_N − p_outer)   (Robin; Γ = ∞: p_N = p_outer)
+    momentum  [R² S_RR]_{i−½}^{i+½} − (R_{i+½}² − R_{i−½}²) S_ΘΘ,i
+              − ĉ_i (V^L p′_{i−½} + V^R p′_{i+½}) + b_i (V^L + V^R) = 0,
+              u_0 = 0, u_N = u_outer.
+
+Midpoint strains use (u_{j+1} − u_j)/h_j and u_{j+½}/R_{j+½}; nodal strains the
+three-point derivative (odd reflection u_{−1} = −u_1 at R = 0, one-sided at
+R = 1). The Jacobian is exact: complex-step with column colouring. Unknowns
+are interleaved (u_0, p_0, u_1, p_1, …) so the Jacobian is banded.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from edema_verify import physics
+from edema_verify.grids import layer_grid
+from edema_verify.newton import ConvergenceError, complex_step_jacobian, continuation, newton
+from edema_verify.solution import LayerSpline, Solution
+
+from .base import Backend
+
+__all__ = ["FDBackend", "FDSystem"]
+
+
+def _node_pattern(N):
+    """Sparsity of the interleaved Jacobian: node i couples to i-1..i+1, node N also to N-2."""
+    ni = np.arange(N + 1)
+    rows, cols = [], []
+    for d in (-1, 0, 1):
+        ok = (ni + d >= 0) & (ni + d <= N)
+        for a in (0, 1):
+            for b in (0, 1):
+                rows.append(2 * ni[ok] + a); cols.append(2 * (ni[ok] + d) + b)
+    rows.append(np.array([2 * N, 2 * N, 2 * N + 1, 2 * N + 1]))
+    cols.append(np.array([2 * N - 4, 2 * N - 3, 2 * N - 4, 2 * N - 3]))
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    return sp.csc_matrix((np.ones(r.size), (r, c)), shape=(2 * N + 2, 2 * N + 2))
+
+
+class FDSystem:
+    """The discrete residual F(x) of one steady scene on one grid."""
+
+    def __init__(self, scene, R):
+        self.scene = s = scene
+        self.R = R = np.asarray(R, dtype=float)
+        N = R.size - 1
+        self.N = N
+        h = np.diff(R)
+        self.h = h
+        self.Rm = Rm = 0.5 * (R[:-1] + R[1:])
+        lo = np.concatenate([[0.0], Rm])
+        hi = np.concatenate([Rm, [1.0]])
+        self.VL = (R ** 3 - lo ** 3) / 3.0
+        self.VR = (hi ** 3 - R ** 3) / 3.0
+        self.A2 = hi ** 2 - lo ** 2                    # ∫ 2R dR over the control volume
+        cell_lp = s.lp_at(Rm)
+        self.LpL = np.concatenate([[0.0], cell_lp])
+        self.LpR = np.concatenate([cell_lp, [0.0]])
+        fo = s.f
+        self.qV = (fo.q(R, self.LpL) * self.VL + fo.q(R, self.LpR) * self.VR) if s.forced else 0.0
+        self.bV = fo.b(R) * (self.VL + self.VR) if s.forced else 0.0
+        # three-point derivative weights (interior), one-sided at R = 1
+        hL, hR = h[:-1], h[1:]
+        self.wp = hL / (hR * (hL + hR))
+        self.wm = hR / (hL * (hL + hR))
+        d1, d2 = h[-1], h[-1] + h[-2]
+        self.wN = (1.0 / d1 + 1.0 / d2, -d2 / (d1 * (d2 - d1)), d1 / (d2 * (d2 - d1)))
+        # the rows of node i touch nodes i-1..i+1 only (row N also N-2): colour nodes mod 3
+        n = 2 * (N + 1)
+        node = np.arange(n) // 2
+        self.pattern = _node_pattern(N)
+        self.groups = [np.flatnonzero((node % 3) * 2 + (np.arange(n) % 2) == g) for g in range(6)]
+
+    def split(self, x):
+        return x[0::2], x[1::2]
+
+    def node_strains(self, u):
+        du = np.empty_like(u)
+        du[0] = u[1] / self.h[0]
+        du[1:-1] = self.wp * (u[2:] - u[1:-1]) + self.wm * (u[1:-1] - u[:-2])
+        a, b, c = self.wN
+        du[-1] = a * u[-1] + b * u[-2] + c * u[-3]
+        return physics.strains(self.R, u, du)
+
+    def mid_strains(self, u):
+        return np.diff(u) / self.h, 0.5 * (u[:-1] + u[1:]) / self.Rm
+
+    def residual(self, x):
+        s = self.scene
+        kin = s.kinematics
+        u, p = self.split(x)
+        er_m, et_m = self.mid_strains(u)
+        er_n, et_n = self.node_strains(u)
+        m_m, _, _ = physics.fluid_coefficients(er_m, et_m, kin)
+        _, J_n, c_n = physics.fluid_coefficients(er_n, et_n, kin)
+        dp = np.diff(p) / self.h
+        flux = self.Rm ** 2 * m_m * dp
+        src = J_n * (s.Y - p) * (self.LpL * self.VL + self.LpR * self.VR) + self.qV
+        Fp = src + np.concatenate([flux, [0.0]]) - np.concatenate([[0.0], flux])
+        G = s.gamma
+        pout = s.f.p_outer
+        if math.isinf(G):
+            Fp[-1] = p[-1] - pout
+        else:
+            Fp[-1] = (Fp[-1] - c_n[-1] * G * (p[-1] - pout)) / (1.0 + G)
+        Srr_m, _ = physics.stresses(er_m, et_m, s.lam, s.mu, kin)
+        _, Stt_n = physics.stresses(er_n, et_n, s.lam, s.mu, kin)
+        T = self.Rm ** 2 * Srr_m
+        coup = c_n[1:-1] * (self.VL[1:-1] * dp[:-1] + self.VR[1:-1] * dp[1:])
+        Fu = np.empty_like(u)
+        Fu[1:-1] = np.diff(T) - self.A2[1:-1] * Stt_n[1:-1] - coup
+        if s.forced:
+            Fu[1:-1] += self.bV[1:-1]
+        Fu[0] = u[0]
+        Fu[-1] = u[-1] - s.f.u_outer
+        F = np.empty_like(x)
+        F[0::2], F[1::2] = Fu, Fp
+        return F
+
+    def jacobian(self, x):
+        return complex_step_jacobian(self.residual, x, self.pattern, self.groups)
+
+    def admissible(self, x):
+        if self.scene.kinematics == "small":
+            return True
+        u, _ = self.split(x)
+        er_m, et_m = self.mid_strains(u)
+        _, et_n = self.node_strains(u)
+        return bool(np.all(er_m > -1.0) and np.all(et_m > -1.0) and np.all(et_n > -1.0))
+
+    def pack(self, u, p):
+        x = np.empty(2 * (self.N + 1))
+        x[0::2], x[1::2] = u, p
+        return x
+
+
+def solve_nonlinear(scene, make_system, guess_for, warm=None, **newton_opts):
+    """Newton from the small-strain twin's solution, then load continuation on failure.
+
+    ``make_system(scene)`` returns an object with residual/jacobian/admissible;
+    ``guess_for(system)`` a starting vector; ``warm`` an optional better start
+    (e.g. a coarser solution) tried first. Returns ``(system, NewtonResult, info)``.
+    Shared by fd and fem.
+    """
+    sysm = make_system(scene)
+    F0 = sysm.residual(np.zeros_like(guess_for(sysm)))
+    x0 = guess_for(sysm)
+    info = {"continuation": None}
+    if warm is not None:
+        try:
+            res = newton(sysm.residual, sysm.jacobian, warm, admissible=sysm.admissible, F0=F0, **newton_opts)
+            info["warm_start"] = True
+            return sysm, res, info
+        except ConvergenceError:
+            pass
+    if scene.kinematics == "small":
+        res = newton(sysm.residual, sysm.jacobian, x0, F0=F0, **newton_opts)
+        return sysm, res, info
+    lin = make_system(scene.replace(kinematics="small"))
+    try:
+        x_lin = newton(lin.residual, lin.jacobian, x0, F0=F0, **newton_opts).x
+    except ConvergenceError:
+        x_lin = x0
+    try:
+        res = newton(sysm.residual, sysm.jacobian, x_lin, admissible=sysm.admissible, F0=F0, **newton_opts)
+        return sysm, res, info
+    except ConvergenceError as first:
+        def at(theta, guess):
+            st = sysm if theta == 1.0 else make_system(scene.loaded(theta))
+            return newton(st.residual, st.jacobian, guess, admissible=st.admissible, F0=F0, **newton_opts)
+        try:
+            res, thetas = continuation(at, x_lin)
+        except ConvergenceError as exc:
+            raise ConvergenceError(f"direct Newton failed ({first}); {exc}") from None
+        info["continuation"] = thetas
+        return sysm, res, info
+
+
+class FDBackend(Backend):
+    name = "fd"
+    serves = frozenset({("finite", "steady"), ("small", "steady")})
+    orders = {"max": 2.0, "L2": 2.0}
+    default_n = 400
+    tol_n = 32
+
+    def _solve(self, scene, n, level=0, guess=None, graded=True, **newton_opts):
+        t0 = time.perf_counter()
+        R = layer_grid(scene, n, level, graded=graded)
+        make = lambda sc: FDSystem(sc, R)
+        zeros = lambda st: np.zeros(2 * (st.N + 1))
+        warm = None
+        if guess is not None:
+            g = guess.eval(R)
+            warm = np.empty(2 * R.size)
+            warm[0::2], warm[1::2] = g["u"], g["p"]
+        t1 = time.perf_counter()
+        sysm, res, info = solve_nonlinear(scene, make, zeros, warm=warm, **newton_opts)
+        u, p = sysm.split(res.x)
+        t2 = time.perf_counter()
+        interp = LayerSpline(scene, R, {"u": u, "p": p})
+        t3 = time.perf_counter()
+        return Solution(scene=scene, backend=self.name, R=R, u=u, p=p, interpolant=interp,
+                        converged=True, message="Newton converged", iterations=res.iterations,
+                        residual=res.residual, resolution={"nodes": int(R.size), "n": n, "level": level,
+                                                           "cells": int(R.size - 1)},
+                        setup_time=(t1 - t0) + (t3 - t2), solve_time=t2 - t1,
+                        diagnostics={"newton_step": res.step, "continuation": info["continuation"],
+                                     "unknowns": int(2 * R.size)})

@@ -1,0 +1,184 @@
+"""Closed-form steady small-strain solution (MODEL.md §2) for piecewise-constant Lp.
+
+With w = Y − p every layer solves (r² w′)′ = k² r² w, k = √Lp, so
+w is a combination of sinh(kr)/r and cosh(kr)/r (1 and 1/r when Lp = 0). The
+momentum balance integrates to M e = p + c with e = (r²u)′/r², hence
+
+    u(r) = (1/(M r²)) ∫₀^r s² (p + c) ds,       c = −3 ∫₀¹ s² p ds   (u(1) = 0).
+
+Each layer uses a basis that is bounded by O(1) on it, so nothing overflows
+for Lp = 1e6 and nothing cancels for Lp → 0:
+
+* k·width ≤ 1: cosh(k(r−m))/r and sinh(k(r−m))/(k r) about the layer midpoint m
+  (the core: sinh(kr)/(kr)); integrals in closed form via stable series;
+* k·width > 1: exponentials e^{k(r−c)} c/r and e^{−k(r−a)} a/r, normalised at the
+  layer end where they peak; ∫ s² w ds = [s² w′]/k² (w solves the ODE).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["ExactSmallStrain", "exact_small_strain"]
+
+_SWITCH = 1.0
+_N = np.arange(1, 13)
+_FACT_ODD = np.array([math.factorial(2 * n + 1) for n in _N], dtype=float)
+
+
+def _i1_over_x(y):
+    """i₁(y)/y = (y cosh y − sinh y)/y³ for |y| ≤ 1 (series; 1/3 at 0)."""
+    y2 = np.asarray(y, dtype=float)[..., None] ** 2
+    return np.sum(2 * _N * y2 ** (_N - 1) / _FACT_ODD, axis=-1)
+
+
+def _sinhc(x):
+    x = np.asarray(x, dtype=float)
+    safe = np.where(x == 0, 1.0, x)
+    return np.where(np.abs(x) < 1e-8, 1.0 + x * x / 6.0, np.sinh(safe) / safe)
+
+
+def _scaled_i1(x, shift):
+    """e^{−shift} i₁(x), i₁(x) = (x cosh x − sinh x)/x², stable for 0 ≤ x ≤ shift."""
+    x = np.asarray(x, dtype=float)
+    small = x <= 0.5
+    xs = np.where(small, x, 1.0)
+    xl = np.where(small, 1.0, x)
+    series = xs * _i1_over_x(xs) * np.exp(-shift)
+    large = np.exp(xl - shift) * ((xl - 1.0) + (xl + 1.0) * np.exp(-2.0 * xl)) / (2.0 * xl * xl)
+    return np.where(small, series, large)
+
+
+class _Layer:
+    """Basis of the homogeneous solutions w on [a, c] with value, derivative, ∫ s² w."""
+
+    def __init__(self, a, c, Lp):
+        self.a, self.c, self.k = a, c, math.sqrt(Lp)
+        self.core = a == 0.0
+        self.large = self.k * (c - a) > _SWITCH
+        self.m = 0.5 * (a + c)
+        self.nb = 1 if self.core else 2
+
+    def basis(self, r):
+        """Return (values, derivatives, antiderivative-of-s²w) arrays of shape (nb, len(r))."""
+        r = np.asarray(r, dtype=float)
+        k, a, c = self.k, self.a, self.c
+        if self.core:
+            if not self.large:
+                x = k * r
+                F = _sinhc(x)
+                dF = k * x * _i1_over_x(x)
+                IF = r ** 3 * _i1_over_x(x)
+            else:
+                x = k * r
+                safe = np.where(r > 0, r, 1.0)
+                F = c * np.exp(k * (r - c)) * np.where(r > 0, -np.expm1(-2 * x) / safe, 2 * k)
+                dF = 2 * c * k * k * _scaled_i1(x, k * c)
+                IF = r * r * dF / (k * k)
+            return F[None], dF[None], IF[None]
+        if not self.large:
+            x = r - self.m
+            Sk = x * _sinhc(k * x)                       # sinh(kx)/k
+            Ck2 = 0.5 * x * x * _sinhc(0.5 * k * x) ** 2  # (cosh(kx) − 1)/k²
+            ch = np.cosh(k * x)
+            C, S = ch / r, Sk / r
+            dC = (k * k * r * Sk - ch) / (r * r)
+            dS = (ch * r - Sk) / (r * r)
+            IC = x * Sk - Ck2 + self.m * Sk
+            IS = x ** 3 * _i1_over_x(k * x) + self.m * Ck2
+            return np.array([C, S]), np.array([dC, dS]), np.array([IC, IS])
+        ep, em = np.exp(k * (r - c)), np.exp(-k * (r - a))
+        Ep, Em = ep * c / r, em * a / r
+        dEp = ep * c * (k * r - 1.0) / (r * r)
+        dEm = -em * a * (k * r + 1.0) / (r * r)
+        k2 = k * k
+        return (np.array([Ep, Em]), np.array([dEp, dEm]),
+                np.array([r * r * dEp / k2, r * r * dEm / k2]))
+
+
+class ExactSmallStrain:
+    """Exact steady small-strain (p, u) for an unforced steady scene."""
+
+    def __init__(self, scene):
+        if scene.forcing is not None:
+            raise ValueError("the closed-form solution is for unforced scenes only")
+        self.scene = scene
+        self.layers = [_Layer(a, c, Lp) for a, c, Lp in scene.layers]
+        self._coefficients()
+        self._integrals()
+
+    def _coefficients(self):
+        s, L = self.scene, self.layers
+        offs = np.cumsum([0] + [ly.nb for ly in L])
+        n = int(offs[-1])
+        A = np.zeros((n, n))
+        rhs = np.zeros(n)
+        row = 0
+        for i in range(1, len(L)):
+            r = np.array([L[i].a])
+            vl, dl, _ = L[i - 1].basis(r)
+            vr, dr, _ = L[i].basis(r)
+            A[row, offs[i - 1]:offs[i]] = vl[:, 0]
+            A[row, offs[i]:offs[i + 1]] = -vr[:, 0]
+            A[row + 1, offs[i - 1]:offs[i]] = dl[:, 0]
+            A[row + 1, offs[i]:offs[i + 1]] = -dr[:, 0]
+            row += 2
+        v1, d1, _ = L[-1].basis(np.array([1.0]))
+        G = s.gamma
+        if math.isinf(G):
+            A[row, offs[-2]:] = v1[:, 0]
+            rhs[row] = s.Y
+        else:
+            A[row, offs[-2]:] = (d1[:, 0] + G * v1[:, 0]) / (1.0 + G)
+            rhs[row] = G * s.Y / (1.0 + G)
+        self.coef = np.split(np.linalg.solve(A, rhs), offs[1:-1])
+
+    def _w(self, i, r):
+        v, d, I = self.layers[i].basis(r)
+        cf = self.coef[i]
+        return cf @ v, cf @ d, cf @ I
+
+    def _integrals(self):
+        # cumulative ∫₀^{R_i} s² w ds at layer starts
+        acc = [0.0]
+        for i, ly in enumerate(self.layers):
+            _, _, I = self._w(i, np.array([ly.a, ly.c]))
+            acc.append(acc[-1] + float(I[1] - I[0]))
+        self._Wstart = acc
+        Y = self.scene.Y
+        self.c = -3.0 * (Y / 3.0 - acc[-1])
+
+    def eval(self, R):
+        """Dict of u, du (= u′), p, dp (= p′) at the points R (any shape, 0 ≤ R ≤ 1)."""
+        R = np.asarray(R, dtype=float)
+        flat = R.ravel()
+        out = {k: np.empty_like(flat) for k in ("u", "du", "p", "dp")}
+        Y, M, c = self.scene.Y, self.scene.M, self.c
+        idx = np.clip(np.searchsorted(np.array(self.scene.edges), flat, side="right"), 0, len(self.layers) - 1)
+        for i, ly in enumerate(self.layers):
+            sel = idx == i
+            if not np.any(sel):
+                continue
+            r = flat[sel]
+            w, dw, Iw = self._w(i, r)
+            Iw0 = self._w(i, np.array([ly.a]))[2][0]
+            W = self._Wstart[i] + (Iw - Iw0)
+            p = Y - w
+            I = Y * r ** 3 / 3.0 - W
+            safe = np.where(r > 0, r, 1.0)
+            u = np.where(r > 0, (I + c * r ** 3 / 3.0) / (M * safe * safe), 0.0)
+            e = (p + c) / M
+            du = np.where(r > 0, e - 2.0 * u / safe, e / 3.0)
+            out["u"][sel], out["du"][sel], out["p"][sel], out["dp"][sel] = u, du, p, -dw
+        return {k: v.reshape(R.shape) for k, v in out.items()}
+
+    def fields(self, R):
+        from .physics import derived
+        e = self.eval(R)
+        s = self.scene
+        return derived(R, e["u"], e["du"], e["p"], s.lam, s.mu, "small")
+
+
+def exact_small_strain(scene) -> ExactSmallStrain:
+    return ExactSmallStrain(scene)

@@ -1,0 +1,124 @@
+"""One damped Newton method for sparse systems F(x) = 0, shared by fd and fem.
+
+Damping uses the affine-invariant natural monotonicity test (Deuflhard): a
+step λ is accepted when the simplified Newton correction at x + λ dx, computed
+with the same LU factors, satisfies ‖dx̄‖ ≤ (1 − λ/4) ‖dx‖. Convergence needs
+both a small full step, ‖dx‖∞ ≤ xtol (1 + ‖x‖∞), and a small normwise
+backward error ‖F(x)‖∞ / (‖Jac‖∞ ‖x‖∞ + ‖F(0)‖∞) ≤ ftol. Anything else
+raises :class:`ConvergenceError`; nothing is returned quietly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+__all__ = ["newton", "NewtonResult", "ConvergenceError", "complex_step_jacobian"]
+
+
+class ConvergenceError(RuntimeError):
+    """A solver did not converge; the message says what failed."""
+
+
+@dataclass
+class NewtonResult:
+    x: np.ndarray
+    iterations: int
+    residual: float          # final normwise backward error
+    step: float              # final ‖dx‖∞ / (1 + ‖x‖∞)
+    history: list
+
+
+def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
+           lam_min=1.0 / 1024, F0=None) -> NewtonResult:
+    """Solve F(x) = 0 from x0. ``jac(x)`` returns a sparse matrix; ``admissible(x)``
+    (optional) rejects states such as J ≤ 0; ``F0`` is F at the zero state (the
+    load scale of the backward error; defaults to F(0))."""
+    x = np.array(x0, dtype=float)
+    if F0 is None:
+        F0 = F(np.zeros_like(x))
+    load = float(np.max(np.abs(F0))) if F0.size else 0.0
+    Fx = F(x)
+    history = []
+    for it in range(1, maxiter + 1):
+        if not np.all(np.isfinite(Fx)):
+            raise ConvergenceError(f"Newton: residual is not finite at iteration {it}")
+        A = sp.csc_matrix(jac(x))
+        try:
+            lu = spla.splu(A)
+        except RuntimeError as exc:
+            raise ConvergenceError(f"Newton: singular Jacobian at iteration {it} ({exc})") from None
+        dx = -lu.solve(Fx)
+        ndx = float(np.max(np.abs(dx)))
+        if not np.isfinite(ndx):
+            raise ConvergenceError(f"Newton: non-finite step at iteration {it}")
+        scale = float(abs(A).sum(axis=1).max()) * float(np.max(np.abs(x)) if x.size else 0.0) + load
+        berr = float(np.max(np.abs(Fx))) / scale if scale > 0 else float(np.max(np.abs(Fx)))
+        step = ndx / (1.0 + float(np.max(np.abs(x))))
+        history.append((berr, step))
+        if step <= xtol and berr <= ftol:
+            return NewtonResult(x + dx, it, berr, step, history)
+        lam = 1.0
+        while True:
+            xn = x + lam * dx
+            ok = admissible is None or admissible(xn)
+            Fn = F(xn) if ok else None
+            if ok and np.all(np.isfinite(Fn)):
+                dbar = -lu.solve(Fn)
+                if float(np.max(np.abs(dbar))) <= (1.0 - lam / 4.0) * ndx or ndx < 1e-14:
+                    break
+            lam *= 0.5
+            if lam < lam_min:
+                raise ConvergenceError(
+                    f"Newton: damping failed at iteration {it} (step factor < {lam_min:g}); "
+                    f"last backward error {berr:.3e}, step {step:.3e}")
+        x, Fx = xn, Fn
+    raise ConvergenceError(f"Newton: no convergence in {maxiter} iterations; "
+                           f"last backward error {history[-1][0]:.3e}, step {history[-1][1]:.3e}")
+
+
+def complex_step_jacobian(F, x, pattern, groups):
+    """Sparse Jacobian of F at x by complex-step differentiation with column colouring.
+
+    ``pattern`` is a sparse matrix whose non-zeros cover those of the Jacobian;
+    ``groups`` lists column-index arrays whose columns never share a row. Exact
+    to rounding: there is no subtractive cancellation.
+    """
+    h = 1e-200
+    P = sp.csc_matrix(pattern)
+    rows, cols, vals = [], [], []
+    for g in groups:
+        xc = x.astype(complex)
+        xc[g] += 1j * h
+        d = F(xc).imag / h
+        sub = P[:, g].tocoo()
+        rows.append(sub.row); cols.append(np.asarray(g)[sub.col]); vals.append(d[sub.row])
+    n = x.size
+    return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+
+
+def continuation(solve_at, x_start, *, first=0.5, min_step=1.0 / 512, max_steps=200):
+    """Load continuation θ: 0 → 1. ``solve_at(θ, guess)`` returns a NewtonResult
+    or raises ConvergenceError. The predictor scales the last solution by θ_new/θ.
+    Returns ``(result, thetas)``; raises ConvergenceError when the step collapses."""
+    theta, x, step = 0.0, np.asarray(x_start, dtype=float), first
+    thetas, res = [], None
+    for _ in range(max_steps):
+        t = min(1.0, theta + step)
+        guess = x * (t / theta) if theta > 0 else x * t
+        try:
+            res = solve_at(t, guess)
+        except ConvergenceError as exc:
+            step *= 0.5
+            if step < min_step:
+                raise ConvergenceError(f"continuation stalled at load factor {theta:.4g} "
+                                       f"(step < {min_step:g}): {exc}") from None
+            continue
+        theta, x = t, res.x
+        thetas.append(t)
+        if theta >= 1.0:
+            return res, thetas
+        step = min(1.5 * step, 1.0)
+    raise ConvergenceError(f"continuation did not reach full load in {max_steps} steps (at {theta:.4g})")

@@ -1,0 +1,36 @@
+"""Error norms and observed-order fits: the one place they live."""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["max_abs", "relative_max", "weighted_l2", "fit_order", "pairwise_orders"]
+
+
+def max_abs(a, b=None) -> float:
+    d = np.asarray(a) if b is None else np.asarray(a) - np.asarray(b)
+    return float(np.max(np.abs(d))) if d.size else 0.0
+
+
+def relative_max(num, ref) -> float:
+    """max|num − ref| / max|ref|; the absolute error where ref is identically zero."""
+    scale = max_abs(ref)
+    err = max_abs(num, ref)
+    return err / scale if scale > 0 else err
+
+
+def weighted_l2(R, v, w=None) -> float:
+    """(∫₀¹ R² v² dR)^{1/2} by the trapezoidal rule on the (dense, sorted) points R."""
+    R = np.asarray(R, dtype=float)
+    v = np.asarray(v, dtype=float)
+    return float(np.sqrt(np.trapezoid(R * R * v * v, R)))
+
+
+def fit_order(h, err) -> float:
+    """Least-squares slope of log(err) against log(h)."""
+    h, err = np.asarray(h, dtype=float), np.asarray(err, dtype=float)
+    return float(np.polyfit(np.log(h), np.log(err), 1)[0])
+
+
+def pairwise_orders(h, err) -> list:
+    h, err = np.asarray(h, dtype=float), np.asarray(err, dtype=float)
+    return [float(np.log(err[i] / err[i + 1]) / np.log(h[i] / h[i + 1])) for i in range(len(h) - 1)]

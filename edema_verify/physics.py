@@ -1,0 +1,138 @@
+"""Constitutive law and derived quantities: the one place they live.
+
+Strains are written with displacement gradients so that tiny deformations
+lose no digits: ``er = u′ = f′ − 1`` and ``et = u/R = f/R − 1``; the stretches
+are ``b = f′ = 1 + er`` and ``a = f/R = 1 + et``, the dilation ``J = a² b``.
+
+Finite strain, compressible neo-Hookean (2.11) → (4.4), (4.5)::
+
+    S_RR = [μ (b² − 1) + λ J (J − 1)] / b,    S_ΘΘ = [μ (a² − 1) + λ J (J − 1)] / a
+
+Small strain (2.12)::
+
+    σ_rr = λ (er + 2 et) + 2 μ er,            σ_θθ = λ (er + 2 et) + 2 μ et
+
+Fluid coefficients (MODEL.md §1, divided by R²): mobility m̂ = R²J/(f′² R²) = a²/b,
+capacity Ĵ = J = a² b and pressure coupling ĉ = f²/R² = a²; all three are 1 in
+small strain. Every function is complex-step safe (no branches on values).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["strains", "stresses", "stress_derivatives", "fluid_coefficients",
+           "fluid_derivatives", "cauchy_stresses", "derived", "periphery_maxima", "DERIVED_KEYS"]
+
+
+def strains(R, u, du):
+    """(er, et) = (u′, u/R) with the regular limit u/R → u′(0) at R = 0."""
+    R = np.asarray(R, dtype=float)
+    safe = np.where(R > 0, R, 1.0)
+    return du, np.where(R > 0, u / safe, du)
+
+
+def _dilation_minus_one(er, et):
+    return er + et * (2.0 + et) * (1.0 + er)
+
+
+def stresses(er, et, lam, mu, kinematics):
+    """Radial and hoop stress: first Piola–Kirchhoff (finite) or linear Cauchy (small)."""
+    if kinematics == "small":
+        tr = er + 2.0 * et
+        return lam * tr + 2.0 * mu * er, lam * tr + 2.0 * mu * et
+    a, b = 1.0 + et, 1.0 + er
+    Jm1 = _dilation_minus_one(er, et)
+    g = lam * (1.0 + Jm1) * Jm1
+    return (mu * er * (2.0 + er) + g) / b, (mu * et * (2.0 + et) + g) / a
+
+
+def stress_derivatives(er, et, lam, mu, kinematics):
+    """∂(S_RR, S_ΘΘ)/∂(er, et) as ``(dSrr_der, dSrr_det, dStt_der, dStt_det)``."""
+    if kinematics == "small":
+        one = np.ones_like(np.asarray(er, dtype=float) + np.asarray(et, dtype=float))
+        return (lam + 2 * mu) * one, 2 * lam * one, lam * one, (2 * lam + 2 * mu) * one
+    a, b = 1.0 + et, 1.0 + er
+    Jm1 = _dilation_minus_one(er, et)
+    J = 1.0 + Jm1
+    g = lam * J * Jm1
+    dg = lam * (2.0 * J - 1.0)
+    Srr_num = mu * er * (2.0 + er) + g
+    Stt_num = mu * et * (2.0 + et) + g
+    dSrr_db = (2.0 * mu * b + dg * a * a) / b - Srr_num / (b * b)
+    dSrr_da = dg * 2.0 * a
+    dStt_da = (2.0 * mu * a + dg * 2.0 * a * b) / a - Stt_num / (a * a)
+    dStt_db = dg * a
+    return dSrr_db, dSrr_da, dStt_db, dStt_da
+
+
+def fluid_coefficients(er, et, kinematics):
+    """(m̂, Ĵ, ĉ) = (a²/b, a²b, a²) for finite strain, (1, 1, 1) for small strain."""
+    if kinematics == "small":
+        one = np.ones_like(np.asarray(er) + np.asarray(et))
+        return one, one, one
+    a, b = 1.0 + et, 1.0 + er
+    return a * a / b, a * a * b, a * a
+
+
+def fluid_derivatives(er, et, kinematics):
+    """∂(m̂, Ĵ, ĉ)/∂(er, et) as ``((dm_der, dm_det), (dJ_der, dJ_det), (dc_der, dc_det))``."""
+    z = np.zeros_like(np.asarray(er) + np.asarray(et))
+    if kinematics == "small":
+        return (z, z), (z, z), (z, z)
+    a, b = 1.0 + et, 1.0 + er
+    return (-a * a / (b * b), 2.0 * a / b), (a * a, 2.0 * a * b), (z, 2.0 * a)
+
+
+def cauchy_stresses(er, et, lam, mu, kinematics):
+    """Effective Cauchy stresses σ_rr = S_RR f′/J, σ_θθ = S_ΘΘ (f/R)/J (small strain: σ itself)."""
+    Srr, Stt = stresses(er, et, lam, mu, kinematics)
+    if kinematics == "small":
+        return Srr, Stt
+    a, b = 1.0 + et, 1.0 + er
+    J = a * a * b
+    return Srr * b / J, Stt * a / J
+
+
+DERIVED_KEYS = ("p", "f", "u", "J", "strain_r", "strain_t", "stretch_r", "stretch_t",
+                "sigma_rr", "sigma_tt", "compressive_stress_r", "compressive_stress_t")
+
+
+def derived(R, u, du, p, lam, mu, kinematics):
+    """All derived fields of MODEL.md §4 from (R, u, u′, p).
+
+    Compressive stresses are −e·σ·e = p − σ_e (positive = compressive). In small
+    strain the dilation is 1 + ∇·u.
+    """
+    R = np.asarray(R, dtype=float)
+    er, et = strains(R, u, du)
+    srr, stt = cauchy_stresses(er, et, lam, mu, kinematics)
+    J = 1.0 + (er + 2.0 * et if kinematics == "small" else _dilation_minus_one(er, et))
+    return {"p": p, "f": R + u, "u": u, "J": J, "strain_r": er, "strain_t": et,
+            "stretch_r": 1.0 + er, "stretch_t": 1.0 + et, "sigma_rr": srr, "sigma_tt": stt,
+            "compressive_stress_r": p - srr, "compressive_stress_t": p - stt}
+
+
+def periphery_maxima(fields_at, R_lo: float, R_hi: float = 1.0, samples: int = 1001) -> dict:
+    """Fig 4 maxima over the periphery R_lo < R ≤ R_hi.
+
+    ``fields_at(R)`` returns the :func:`derived` dict. Maxima are located on a
+    sample grid and polished with a bounded scalar search when interior.
+    """
+    from scipy.optimize import minimize_scalar
+
+    Rs = np.linspace(R_lo, R_hi, samples)
+    base = fields_at(Rs)
+    out = {}
+    for key, name in (("compressive_stress_r", "max_compressive_stress_r"),
+                      ("compressive_stress_t", "max_compressive_stress_t"),
+                      ("stretch_r", "max_stretch_r"), ("stretch_t", "max_stretch_t")):
+        v = np.asarray(base[key])
+        k = int(np.argmax(v))
+        best = float(v[k])
+        if 0 < k < samples - 1:
+            res = minimize_scalar(lambda r: -float(fields_at(np.array([r]))[key][0]),
+                                  bounds=(Rs[k - 1], Rs[k + 1]), method="bounded",
+                                  options={"xatol": 1e-13})
+            best = max(best, -float(res.fun))
+        out[name] = best
+    return out

@@ -1,0 +1,273 @@
+"""The problem specification shared by every backend.
+
+A :class:`Scene` is a frozen, validated description of one dimensionless
+problem (MODEL.md): kinematics (``finite`` | ``small``), regime (``steady`` |
+``dynamic``), a piecewise-constant capillary permeability Lp̄ on layers
+``0 = R_0 < R_1 < ... < R_n = 1``, the driving pressure Ȳ, the boundary
+permeability Γ̄ ∈ [0, ∞], the Lamé pair (λ̄, μ̄), a time span for dynamic
+scenes and an optional manufactured :class:`Forcing`.
+
+The residual convention, used by every backend, is (m̂, Ĵ, ĉ from
+``physics.fluid_coefficients``):
+
+    mass      (R² m̂ p′)′ + R² Ĵ Lp (Y − p) + R² q(R, Lp, t) = R² Ĵ ∂t e   (steady: 0)
+    momentum  (R² S_RR)′ − 2R S_ΘΘ − R² ĉ p′ + R² b(R, t) = 0
+    R = 1     u = u_outer,  −p′/f′ = Γ (p − p_outer)   (Γ = ∞: p = p_outer)
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+__all__ = ["Scene", "Forcing", "ValidationError", "named_scene", "SCENES",
+           "from_dimensional", "Scales", "apply_settings"]
+
+
+class ValidationError(ValueError):
+    """Bad input: the message names the parameter and its allowed range."""
+
+
+@dataclass(frozen=True)
+class Forcing:
+    """Manufactured forcing terms (see the module docstring for where they enter).
+
+    ``mass(R, Lp, t)`` is an extra volumetric source per reference volume (it may
+    depend on the layer's Lp so it can absorb an Lp jump); ``momentum(R, t)`` is a
+    body force per reference volume; ``u_outer`` and ``p_outer`` are the outer
+    boundary data. Callables must accept numpy arrays.
+    """
+    mass: Optional[Callable] = None
+    momentum: Optional[Callable] = None
+    u_outer: float = 0.0
+    p_outer: float = 0.0
+    name: str = "manufactured"
+
+    def q(self, R, Lp, t=0.0):
+        R = np.asarray(R, dtype=float)
+        return np.zeros_like(R) if self.mass is None else np.asarray(self.mass(R, Lp, t)) + 0 * R
+
+    def b(self, R, t=0.0):
+        R = np.asarray(R, dtype=float)
+        return np.zeros_like(R) if self.momentum is None else np.asarray(self.momentum(R, t)) + 0 * R
+
+
+def _finite(name, value):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name} must be a real number, got {value!r}") from None
+    if math.isnan(v):
+        raise ValidationError(f"{name} must be a finite number, got NaN")
+    return v
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str = "custom"
+    kinematics: str = "finite"
+    regime: str = "steady"
+    edges: tuple = ()                 # interior interfaces R_d, strictly increasing in (0, 1)
+    Lp: tuple = (1.0,)                # one value per layer, len(edges) + 1
+    Y: float = 1.0
+    gamma: float = 1.0
+    lam: float = 0.5
+    mu: float = 0.25
+    t_end: Optional[float] = None
+    forcing: Optional[Forcing] = field(default=None, compare=False)
+
+    def __post_init__(self):
+        set_ = lambda k, v: object.__setattr__(self, k, v)
+        if self.kinematics not in ("finite", "small"):
+            raise ValidationError(f"kinematics must be 'finite' or 'small', got {self.kinematics!r}")
+        if self.regime not in ("steady", "dynamic"):
+            raise ValidationError(f"regime must be 'steady' or 'dynamic', got {self.regime!r}")
+        edges = tuple(_finite("R_damage", e) for e in np.atleast_1d(self.edges)) if len(np.atleast_1d(self.edges)) else ()
+        Lp = tuple(_finite("Lp", v) for v in np.atleast_1d(self.Lp))
+        for e in edges:
+            if not (0.0 < e < 1.0):
+                raise ValidationError(f"R_damage must satisfy 0 < R_damage < 1, got {e}")
+        if any(b <= a for a, b in zip(edges, edges[1:])):
+            raise ValidationError(f"R_damage (layer interfaces) must be strictly increasing, got {edges}")
+        if len(Lp) != len(edges) + 1:
+            raise ValidationError(f"Lp needs one value per layer ({len(edges) + 1}), got {len(Lp)}")
+        for v in Lp:
+            if not (v >= 0.0 and math.isfinite(v)):
+                raise ValidationError(f"Lp must be finite and >= 0, got {v}")
+        set_("edges", edges)
+        set_("Lp", Lp)
+        Y = _finite("Y", self.Y)
+        if not math.isfinite(Y):
+            raise ValidationError(f"Y must be finite, got {Y}")
+        set_("Y", Y)
+        g = _finite("gamma", self.gamma)
+        if not g >= 0.0:
+            raise ValidationError(f"gamma must be in [0, inf], got {g}")
+        set_("gamma", g)
+        lam, mu = _finite("lam", self.lam), _finite("mu", self.mu)
+        if not (math.isfinite(mu) and mu > 0.0):
+            raise ValidationError(f"mu must be finite and > 0, got {mu}")
+        if not math.isfinite(lam):
+            raise ValidationError(f"lam must be finite, got {lam}")
+        if not lam + 2.0 * mu / 3.0 > 0.0:
+            raise ValidationError(f"bulk modulus lam + 2*mu/3 must be > 0, got {lam + 2 * mu / 3}")
+        set_("lam", lam)
+        set_("mu", mu)
+        if self.regime == "dynamic":
+            t_end = 5.0 if self.t_end is None else _finite("t_end", self.t_end)
+            if not (0.0 < t_end < math.inf):
+                raise ValidationError(f"t_end must be finite and > 0, got {t_end}")
+            set_("t_end", t_end)
+        if g == 0.0 and all(v == 0.0 for v in Lp) and self.forcing is None:
+            raise ValidationError("Lp = 0 everywhere with gamma = 0 leaves p undetermined: "
+                                  "need Lp > 0 in some layer or gamma > 0")
+
+    # ---- geometry -------------------------------------------------------
+    @property
+    def bounds(self) -> np.ndarray:
+        """Layer end points 0 = R_0 < ... < R_n = 1."""
+        return np.array((0.0,) + self.edges + (1.0,))
+
+    @property
+    def layers(self):
+        b = self.bounds
+        return [(float(b[i]), float(b[i + 1]), self.Lp[i]) for i in range(len(self.Lp))]
+
+    @property
+    def n_layers(self) -> int:
+        return len(self.Lp)
+
+    def lp_at(self, R, side: str = "right"):
+        """Lp(R); at an interface the value on ``side`` ('left' or 'right')."""
+        R = np.asarray(R, dtype=float)
+        idx = np.searchsorted(np.array(self.edges), R, side="right" if side == "right" else "left")
+        return np.asarray(self.Lp)[idx]
+
+    @property
+    def M(self) -> float:
+        """P-wave modulus λ̄ + 2μ̄ (= 1 with the paper's scaling)."""
+        return self.lam + 2.0 * self.mu
+
+    @property
+    def forced(self) -> bool:
+        return self.forcing is not None
+
+    @property
+    def f(self) -> Forcing:
+        return self.forcing if self.forcing is not None else _NO_FORCING
+
+    def replace(self, **changes) -> "Scene":
+        return dataclasses.replace(self, **changes)
+
+    def loaded(self, theta: float) -> "Scene":
+        """The same scene with every load (Ȳ and the forcing) scaled by θ: continuation path."""
+        if theta == 1.0:
+            return self
+        fo = self.forcing
+        if fo is not None:
+            m, b = fo.mass, fo.momentum
+            fo = Forcing(mass=None if m is None else (lambda R, Lp, t, m=m: theta * m(R, Lp, t)),
+                         momentum=None if b is None else (lambda R, t, b=b: theta * b(R, t)),
+                         u_outer=theta * fo.u_outer, p_outer=theta * fo.p_outer, name=fo.name)
+        return dataclasses.replace(self, Y=theta * self.Y, forcing=fo)
+
+    def params(self) -> dict:
+        """JSON-ready parameters (``gamma = inf`` is written as the string 'inf')."""
+        d = {"kinematics": self.kinematics, "regime": self.regime,
+             "R_damage": list(self.edges), "Lp": list(self.Lp), "Y": self.Y,
+             "gamma": "inf" if math.isinf(self.gamma) else self.gamma,
+             "lam": self.lam, "mu": self.mu}
+        if self.regime == "dynamic":
+            d["t_end"] = self.t_end
+        if self.forcing is not None:
+            d["forcing"] = self.forcing.name
+        return d
+
+
+_NO_FORCING = Forcing(name="none")
+
+SCENES = {
+    "fig3": dict(name="fig3", kinematics="finite", regime="steady", edges=(0.2,), Lp=(10.0, 0.1),
+                 Y=1.0, gamma=1.0, lam=0.5, mu=0.25),
+    "fig5": dict(name="fig5", kinematics="small", regime="dynamic", edges=(), Lp=(1.0,),
+                 Y=1.0, gamma=math.inf, lam=0.5, mu=0.25, t_end=5.0),
+}
+
+_KEYS = ("Lp_damaged", "Lp_healthy", "R_damage", "Lp", "Y", "gamma", "lam", "mu", "kinematics", "t_end")
+
+
+def _parse_number(key, text):
+    t = str(text).strip().lower()
+    if t in ("inf", "+inf", "infinity"):
+        return math.inf
+    try:
+        return float(t)
+    except ValueError:
+        raise ValidationError(f"{key} must be a number, got {text!r}") from None
+
+
+def apply_settings(base: dict, settings: dict) -> dict:
+    """Apply INTERFACE.md ``--set KEY=VALUE`` settings to scene keyword arguments."""
+    kw = dict(base)
+    for key, val in settings.items():
+        if key not in _KEYS:
+            raise ValidationError(f"unknown --set key {key!r}; allowed: {', '.join(_KEYS)}")
+        if key == "kinematics":
+            kw["kinematics"] = str(val)
+            continue
+        v = _parse_number(key, val)
+        if key == "Lp":
+            kw["edges"], kw["Lp"] = (), (v,)
+        elif key in ("Lp_damaged", "Lp_healthy"):
+            if len(kw["Lp"]) != 2:
+                kw["edges"], kw["Lp"] = (0.2,), (kw["Lp"][0], kw["Lp"][0])
+            Lp = list(kw["Lp"])
+            Lp[0 if key == "Lp_damaged" else 1] = v
+            kw["Lp"] = tuple(Lp)
+        elif key == "R_damage":
+            if len(kw["Lp"]) != 2:
+                kw["Lp"] = (kw["Lp"][0], kw["Lp"][0])
+            kw["edges"] = (v,)
+        else:
+            kw[key] = v
+    return kw
+
+
+def named_scene(name: str, **settings) -> Scene:
+    """A named scene (INTERFACE.md) with optional ``--set`` style overrides."""
+    if name not in SCENES:
+        raise ValidationError(f"scene must be one of {', '.join(SCENES)}, got {name!r}")
+    return Scene(**apply_settings(SCENES[name], settings))
+
+
+@dataclass(frozen=True)
+class Scales:
+    """Dimensional scales of (3.1)-(3.4): lengths in m, pressures in Pa, times in s."""
+    length: float
+    pressure: float
+    time: float
+
+
+def from_dimensional(*, H, K, mu_s, lam_s, Y, Lp, Gamma, R_damage=(), kinematics="finite",
+                     regime="steady", t_end=None, name="dimensional"):
+    """Scene from SI inputs (Table 2) via the scaling (3.1)-(3.4).
+
+    H [m], K [m² Pa⁻¹ s⁻¹], μ_s, λ_s, Y [Pa], Lp per layer [Pa⁻¹ s⁻¹], Γ [m Pa⁻¹ s⁻¹],
+    R_damage [m] (interfaces), t_end [s]. Returns ``(scene, Scales)``.
+    """
+    for nm, v in (("H", H), ("K", K)):
+        if not (_finite(nm, v) > 0 and math.isfinite(v)):
+            raise ValidationError(f"{nm} must be finite and > 0, got {v}")
+    P = _finite("lam_s", lam_s) + 2.0 * _finite("mu_s", mu_s)
+    if not P > 0:
+        raise ValidationError(f"lam_s + 2 mu_s must be > 0, got {P}")
+    T = H * H / (K * P)
+    edges = tuple(_finite("R_damage", r) / H for r in np.atleast_1d(R_damage)) if len(np.atleast_1d(R_damage)) else ()
+    scene = Scene(name=name, kinematics=kinematics, regime=regime, edges=edges,
+                  Lp=tuple(_finite("Lp", v) * H * H / K for v in np.atleast_1d(Lp)),
+                  Y=_finite("Y", Y) / P, gamma=_finite("Gamma", Gamma) * H / K,
+                  lam=lam_s / P, mu=mu_s / P, t_end=None if t_end is None else t_end / T)
+    return scene, Scales(length=H, pressure=P, time=T)

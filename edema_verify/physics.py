@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["strains", "stresses", "stress_derivatives", "fluid_coefficients",
+__all__ = ["strains", "stresses", "stress_derivatives", "radial_strain_from_stress", "fluid_coefficients",
            "fluid_derivatives", "cauchy_stresses", "derived", "periphery_maxima", "DERIVED_KEYS"]
 
 
@@ -63,6 +63,25 @@ def stress_derivatives(er, et, lam, mu, kinematics):
     dStt_da = (2.0 * mu * a + dg * 2.0 * a * b) / a - Stt_num / (a * a)
     dStt_db = dg * a
     return dSrr_db, dSrr_da, dStt_db, dStt_da
+
+
+def radial_strain_from_stress(et, Srr, lam, mu, kinematics):
+    """Invert S_RR(er, et) = Srr for er (the physical root, f′ > 0).
+
+    Finite strain: with a = 1 + et, A = μ + λa⁴, B = S + λa², the stretch solves
+    A b² − B b − μ = 0; in er = b − 1 this is A er² + (2A − B) er + C = 0 with
+    C = λa² et (2 + et) − S, solved without cancellation. Small strain: linear.
+    """
+    if kinematics == "small":
+        return (Srr - 2.0 * lam * et) / (lam + 2.0 * mu)
+    a2 = (1.0 + et) ** 2
+    A = mu + lam * a2 * a2
+    B = Srr + lam * a2
+    C = lam * a2 * et * (2.0 + et) - Srr
+    beta = 2.0 * A - B
+    sq = np.sqrt(B * B + 4.0 * A * mu)
+    pos = np.real(beta) > 0
+    return np.where(pos, -2.0 * C / np.where(pos, beta + sq, 1.0), (sq - beta) / (2.0 * A))
 
 
 def fluid_coefficients(er, et, kinematics):

@@ -65,3 +65,13 @@ def test_periphery_maxima_polishes_interior_maximum():
     m = physics.periphery_maxima(fields, 0.2, 1.0, samples=11)
     assert m["max_compressive_stress_r"] == pytest.approx(1.0, abs=1e-12)
     assert m["max_compressive_stress_t"] == 1.0 and m["max_stretch_r"] == pytest.approx(-0.2)
+
+
+@pytest.mark.parametrize("kin", ["finite", "small"])
+def test_radial_strain_inverse(kin):
+    rng = np.random.default_rng(2)
+    er, et = 0.6 * rng.uniform(-1, 1, 50), 0.6 * rng.uniform(-1, 1, 50)
+    er = np.concatenate([er, [1e-12, -3e-11, 2.0]]); et = np.concatenate([et, [2e-12, 1e-11, 1.5]])
+    Srr, _ = physics.stresses(er, et, LAM, MU, kin)
+    back = physics.radial_strain_from_stress(et, Srr, LAM, MU, kin)
+    np.testing.assert_allclose(back, er, rtol=1e-11, atol=1e-22)

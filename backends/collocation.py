@@ -1,0 +1,308 @@
+"""Collocation backend: ``scipy.integrate.solve_bvp`` (cubic C¹ spline collocated at
+midpoints, i.e. 3-stage Lobatto IIIA, order 4), multipoint across every Lp jump.
+
+Variables on each layer, for both kinematics, are ``y = [et, σ, p, z]``:
+
+* ``et = u/R = f/R − 1``: regular at R = 0 (f is odd), with no lost digits for
+  tiny strains (``f/R`` itself would lose them);
+* ``σ = S_RR``: continuous across interfaces, and f′ follows from (et, σ) in
+  closed form (:func:`physics.radial_strain_from_stress`);
+* ``p``, and the flux ``z = m̂ p′`` (Lagrangian flux / R²), continuous across
+  interfaces and O(R) at the centre.
+
+    et′ = (er − et)/R,   σ′ = −2(σ − S_ΘΘ)/R + ĉ z/m̂ − b,   p′ = z/m̂,
+    z′ = −2z/R − Ĵ Lp (Y − p) − q.
+
+Each layer is mapped to s ∈ [0, 1] and the layers are stacked. The centre's
+−2z/R is solve_bvp's singular term S (so z(0) = 0); the other 1/R terms vanish
+like R there and take their limit 0 at R = 0. Conditions: σ(0) = S_RR(et₀, et₀)
+(f′(0) = f/R), z(0) = 0; all four variables continuous at each interface;
+et(1) = u_outer and z(1) + ĉ Γ (p − p_outer) = 0 (Γ = ∞: p(1) = p_outer).
+
+``--tol`` drives solve_bvp's tol (bc_tol = tol/100); the error of the adapted
+solution is then estimated by re-solving on the bisected mesh without
+adaptation (order 4: err ≈ 16/15 · difference) and tol is tightened until the
+estimate meets the target. ``--n`` fixes the mesh (n intervals per layer).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from edema_verify import physics
+from edema_verify.grids import layer_grid
+from edema_verify.newton import ConvergenceError
+from edema_verify.solution import Solution, layer_index
+
+from .base import Backend, compare_points
+
+__all__ = ["CollocationBackend"]
+
+
+class _Problem:
+    """The stacked multipoint system in variables scaled by their magnitude in the
+    small-strain solution (solve_bvp's tolerance is on r/(1 + |f|), so unscaled tiny
+    fields would only be resolved in an absolute sense)."""
+
+    def __init__(self, scene, scale=None):
+        self.s = scene
+        self.L = scene.layers
+        self.nl = len(self.L)
+        S = np.zeros((4 * self.nl, 4 * self.nl))
+        S[3, 3] = -2.0
+        self.S = S
+        if scale is None:
+            scale = np.ones(4)
+            if not scene.forced:
+                g = self._physical_guess(np.linspace(0.0, 1.0, 201))
+                m = np.max(np.abs(g.reshape(self.nl, 4, -1)), axis=(0, 2))
+                scale = np.where(m > 0, m, 1.0)
+        self.scale = np.asarray(scale, dtype=float)
+        self.sc = np.tile(self.scale, self.nl)[:, None]
+
+    def unscale(self, Yh):
+        return np.asarray(Yh) * (self.sc if np.ndim(Yh) == 2 else self.sc[:, 0])
+
+    def rhs(self, R, y, Lp, core):
+        s = self.s
+        kin = s.kinematics
+        et, sig, p, z = y
+        er = physics.radial_strain_from_stress(et, sig, s.lam, s.mu, kin)
+        m, J, c = physics.fluid_coefficients(er, et, kin)
+        _, Stt = physics.stresses(er, et, s.lam, s.mu, kin)
+        pos = R > 0
+        inv = np.where(pos, 1.0 / np.where(pos, R, 1.0), 0.0)
+        dp = z / m
+        d_et = (er - et) * inv
+        d_sig = -2.0 * (sig - Stt) * inv + c * dp
+        d_z = -J * Lp * (s.Y - p)
+        if s.forced:
+            d_sig = d_sig - s.f.b(R)
+            d_z = d_z - s.f.q(R, Lp)
+        if not core:
+            d_z = d_z - 2.0 * z * inv
+        return np.array([d_et, d_sig, dp, d_z])
+
+    def fun(self, x, Yh):
+        Y = Yh * self.sc
+        out = np.empty_like(Y)
+        for i, (a, c, Lp) in enumerate(self.L):
+            w = c - a
+            out[4 * i:4 * i + 4] = w * self.rhs(a + w * x, Y[4 * i:4 * i + 4], Lp, core=(i == 0))
+        return out / self.sc
+
+    def bc(self, ya_h, yb_h):
+        ya, yb = ya_h * self.sc[:, 0], yb_h * self.sc[:, 0]
+        ets, sigs, ps, zs = self.scale
+        s = self.s
+        kin = s.kinematics
+        et0, sig0 = ya[0], ya[1]
+        Srr0, _ = physics.stresses(et0, et0, s.lam, s.mu, kin)
+        res = [(sig0 - Srr0) / sigs, ya[3] / zs]
+        for i in range(1, self.nl):
+            res.extend((ya[4 * i:4 * i + 4] - yb[4 * (i - 1):4 * i]) / self.scale)
+        et1, p1, z1 = yb[-4], yb[-2], yb[-1]
+        fo = s.f
+        res.append((et1 - fo.u_outer) / ets)
+        G = s.gamma
+        if math.isinf(G):
+            res.append((p1 - fo.p_outer) / ps)
+        else:
+            er1 = physics.radial_strain_from_stress(et1, yb[-3], s.lam, s.mu, kin)
+            _, _, c1 = physics.fluid_coefficients(er1, et1, kin)
+            res.append((z1 + c1 * G * (p1 - fo.p_outer)) / (zs + G * ps))
+        return np.array(res, dtype=float)
+
+    def guess(self, x):
+        """Scaled initial guess: the closed-form small-strain solution (zeros if forced)."""
+        return self._physical_guess(x) / self.sc
+
+    def _physical_guess(self, x):
+        Y = np.zeros((4 * self.nl, x.size))
+        if self.s.forced:
+            return Y
+        from edema_verify.exact import ExactSmallStrain
+        ex = ExactSmallStrain(self.s.replace(kinematics="small"))
+        for i, (a, c, Lp) in enumerate(self.L):
+            R = a + (c - a) * x
+            e = ex.eval(R)
+            _, et = physics.strains(R, e["u"], e["du"])
+            Srr, _ = physics.stresses(e["du"], et, self.s.lam, self.s.mu, "small")
+            Y[4 * i:4 * i + 4] = [et, Srr, e["p"], e["dp"]]
+        return Y
+
+    def collocation_defect(self, sol):
+        """max |y′ − f(x, y)| / (1 + |f|) at the midpoints: zero when the collocation
+        equations hold (the check that a fixed-mesh solve really converged)."""
+        x = sol.x
+        xm = 0.5 * (x[:-1] + x[1:])
+        f = self.fun(xm, sol.sol(xm)) + self.S @ sol.sol(xm) / xm
+        return float(np.max(np.abs(sol.sol(xm, 1) - f) / (1.0 + np.abs(f))))
+
+
+class CollocationBackend(Backend):
+    name = "collocation"
+    serves = frozenset({("finite", "steady"), ("small", "steady")})
+    orders = {"max": 4.0}
+    default_n = 64
+    tol_n = 8
+    max_nodes = 200_000
+    direct_nodes = 5_000
+    time_budget = 30.0   # seconds per solve: a hard case fails loudly instead of grinding
+    _deadline = math.inf
+
+    def solve(self, scene, n=None, tol=None, **options):
+        self._deadline = time.perf_counter() + self.time_budget
+        try:
+            return super().solve(scene, n=n, tol=tol, **options)
+        finally:
+            self._deadline = math.inf
+
+    def _bvp(self, prob, x, y0, tol, max_nodes):
+        from scipy.integrate import solve_bvp
+        with np.errstate(all="ignore"):
+            return solve_bvp(prob.fun, prob.bc, x, y0, S=prob.S, tol=tol, bc_tol=min(tol * 1e-2, 1e-6),
+                             max_nodes=max_nodes)
+
+    def _run(self, prob, x, y0, tol, max_nodes, fixed):
+        if time.perf_counter() > self._deadline:
+            raise ConvergenceError(f"collocation: time budget of {self.time_budget:g} s exhausted "
+                                   f"(solve_bvp kept failing; see the continuation log)")
+        r = self._bvp(prob, x, y0, tol, max_nodes)
+        if fixed:
+            defect = prob.collocation_defect(r) if r.status != 2 else math.inf
+            bcres = float(np.max(np.abs(prob.bc(r.sol(0.0), r.sol(1.0)))))
+            if r.status == 2 or not (defect < 1e-8 and bcres < 1e-10):
+                raise ConvergenceError(f"collocation: fixed-mesh Newton did not converge "
+                                       f"(collocation defect {defect:.2e}, bc residual {bcres:.2e})")
+        elif r.status != 0:
+            raise ConvergenceError(f"collocation: solve_bvp status {r.status}: {r.message} "
+                                   f"(max rms residual {np.max(r.rms_residuals):.2e}, nodes {r.x.size})")
+        return prob, r
+
+    def _solve_robust(self, scene, x, tol, max_nodes, fixed, y0=None):
+        """Direct solve from the small-strain guess; on failure, load continuation at a
+        loose tolerance, each step's guess resampled on the coarse graded initial mesh
+        (passing a step's adapted mesh on multiplies nodes), then the full-load solve at
+        the target tolerance. Fixed-mesh solves keep their mesh."""
+        prob = _Problem(scene)
+        y0 = prob.guess(x) if y0 is None else y0 / prob.sc
+        try:
+            return self._run(prob, x, y0, tol, min(max_nodes, self.direct_nodes), fixed) + (None,)
+        except ConvergenceError as exc:
+            first = exc
+        if scene.kinematics == "small" and not scene.forced:
+            raise first
+        theta, step, prev, thetas = 0.0, 0.25, None, []
+        while theta < 1.0:
+            t = min(1.0, theta + step)
+            xg = x if (fixed or prev is None) else self.initial_mesh(scene)
+            g = prob.guess(xg) * t if prev is None else prev.sol(xg) * (t / theta)
+            final = t == 1.0
+            try:
+                _, r = self._run(_Problem(scene.loaded(t), prob.scale), xg, g, tol if (final or fixed) else max(tol, 1e-5),
+                                 max_nodes if final else self.direct_nodes, fixed)
+            except ConvergenceError:
+                step /= 2
+                if step < 1.0 / 256:
+                    raise ConvergenceError(f"{first}; continuation stalled at load {theta:.3g}") from None
+                continue
+            theta, prev = t, r
+            thetas.append(t)
+            step = min(1.0, 1.5 * step)
+        return prob, prev, thetas
+
+    def initial_mesh(self, scene):
+        """Common s-mesh: the union of every layer's graded grid mapped to [0, 1]."""
+        R = layer_grid(scene, self.tol_n * 5)
+        parts = [(R[(R >= a) & (R <= c)] - a) / (c - a) for a, c, _ in scene.layers]
+        return np.unique(np.round(np.concatenate(parts + [np.array([0.0, 1.0])]), 15))
+
+    def _solution(self, scene, prob, r, t_setup, t_solve, resolution, diag):
+        L = prob.L
+
+        def interp(R):
+            R = np.asarray(R, dtype=float)
+            flat = R.ravel()
+            idx = layer_index(scene, flat)
+            out = {k: np.empty_like(flat) for k in ("u", "du", "p", "dp")}
+            for i, (a, c, Lp) in enumerate(L):
+                sel = idx == i
+                if not np.any(sel):
+                    continue
+                Ri = flat[sel]
+                et, sig, p, z = prob.unscale(r.sol((Ri - a) / (c - a)))[4 * i:4 * i + 4]
+                er = physics.radial_strain_from_stress(et, sig, scene.lam, scene.mu, scene.kinematics)
+                m, _, _ = physics.fluid_coefficients(er, et, scene.kinematics)
+                out["u"][sel], out["du"][sel], out["p"][sel], out["dp"][sel] = Ri * et, er, p, z / m
+            return {k: v.reshape(R.shape) for k, v in out.items()}
+
+        nodes = np.unique(np.concatenate([a + (c - a) * r.x for a, c, _ in L]))
+        e = interp(nodes)
+        return Solution(scene=scene, backend=self.name, R=nodes, u=e["u"], p=e["p"], interpolant=interp,
+                        converged=True, message=r.message, iterations=int(r.niter),
+                        residual=float(np.max(r.rms_residuals)), resolution=resolution,
+                        setup_time=t_setup, solve_time=t_solve,
+                        diagnostics={"status": int(r.status), "max_rms_residual": float(np.max(r.rms_residuals)),
+                                     **diag})
+
+    def _solve(self, scene, n, level=0, guess=None, **_):
+        """Fixed mesh: n·2^level intervals per layer, uniform in s (nested across levels)."""
+        t0 = time.perf_counter()
+        m = n * 2 ** level
+        x = np.linspace(0.0, 1.0, m + 1)
+        y0 = None
+        if guess is not None:
+            y0 = np.vstack([_state(guess, scene, a + (c - a) * x) for a, c, _ in scene.layers])
+        t1 = time.perf_counter()
+        prob, r, thetas = self._solve_robust(scene, x, 1e-12, m + 1, fixed=True, y0=y0)
+        t2 = time.perf_counter()
+        return self._solution(scene, prob, r, t1 - t0, t2 - t1,
+                              {"nodes_per_layer": m + 1, "n": n, "level": level, "adaptive": False},
+                              {"continuation": thetas, "collocation_defect": prob.collocation_defect(r)})
+
+    def _solve_tol(self, scene, tol, **_):
+        t0 = time.perf_counter()
+        x = self.initial_mesh(scene)
+        bvp_tol = tol
+        history = []
+        for attempt in range(6):
+            if attempt == 0:
+                prob, r, thetas = self._solve_robust(scene, x, bvp_tol, self.max_nodes, fixed=False)
+            else:   # warm start on the previous adapted mesh: it only grows where needed
+                try:
+                    prob, r = self._run(prob, r.x, r.y, bvp_tol, self.max_nodes, False)
+                except ConvergenceError:
+                    prob, r, thetas = self._solve_robust(scene, x, bvp_tol, self.max_nodes, fixed=False)
+            adapted = self._solution(scene, prob, r, 0.0, 0.0, {}, {})
+            xb = np.sort(np.concatenate([r.x, 0.5 * (r.x[:-1] + r.x[1:])]))
+            _, rb, _ = self._solve_robust(scene, xb, 1e-12, xb.size, fixed=True, y0=prob.unscale(r.sol(xb)))
+            fine = self._solution(scene, prob, rb, 0.0, 0.0, {}, {})
+            pts = compare_points(adapted)
+            a, b = adapted.eval(pts), fine.eval(pts)
+            est = {k: float(np.max(np.abs(a[k] - b[k]))) * 16.0 / 15.0 for k in ("p", "u")}
+            scale = {k: max(float(np.max(np.abs(a[k]))), 1e-8 * float(np.max(np.abs(a["p"]))), 1e-300)
+                     for k in ("p", "u")}
+            rel = max(est[k] / scale[k] for k in est)
+            history.append({"bvp_tol": bvp_tol, "nodes": int(r.x.size), "estimate": rel})
+            if rel <= tol:
+                t1 = time.perf_counter()
+                sol = self._solution(scene, prob, r, 0.0, t1 - t0,
+                                     {"nodes_per_layer": int(r.x.size), "adaptive": True, "bvp_tol": bvp_tol},
+                                     {"continuation": thetas, "tol_history": history})
+                sol.error_estimate = {"p": est["p"], "u": est["u"], "relative": rel, "method": "bisected-mesh"}
+                return sol
+            bvp_tol = bvp_tol * max(0.01, min(0.5, 0.5 * tol / rel))
+        raise ConvergenceError(f"collocation: tolerance {tol:g} not met (last estimate {rel:.2e} "
+                               f"with solve_bvp tol {bvp_tol:.1e})")
+
+
+def _state(sol, scene, R):
+    """[et, σ, p, z] of a Solution at R (for warm starts)."""
+    e = sol.eval(R)
+    _, et = physics.strains(R, e["u"], e["du"])
+    Srr, _ = physics.stresses(e["du"], et, scene.lam, scene.mu, scene.kinematics)
+    m, _, _ = physics.fluid_coefficients(e["du"], et, scene.kinematics)
+    return np.array([et, Srr, e["p"], m * e["dp"]])

@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from edema_verify.newton import ConvergenceError
-from edema_verify.norms import max_abs
+from edema_verify.norms import field_scale, max_abs
 
 __all__ = ["Backend", "Unsupported", "compare_points", "field_differences"]
 
@@ -82,9 +82,7 @@ class Backend:
 
 
 def _scale(sol, key):
-    """Scale for relative errors of a field: its max, floored at 1e-8 max|p| so that an
-    identically-zero field (u when Γ = 0) is measured against the pressure scale."""
-    return max(max_abs(getattr(sol, key)), 1e-8 * max_abs(sol.p), 1e-300)
+    return field_scale(getattr(sol, key), sol.p)
 
 
 def richardson(backend, scene, tol, *, n0=None, **options):
@@ -93,7 +91,8 @@ def richardson(backend, scene, tol, *, n0=None, **options):
     With d₁, d₂ the max differences between levels (ℓ−2, ℓ−1) and (ℓ−1, ℓ), the
     observed ratio ρ = d₁/d₂ gives err(ℓ) ≈ d₂/(ρ̂ − 1), ρ̂ = clip(ρ, 1.5, 2^order):
     never more optimistic than the theoretical order. Accepts only when ρ is
-    within a factor 2^{±0.5} of 2^order (asymptotic range).
+    within a factor 2^{±0.5} of 2^order (asymptotic range), unless d₂ is already at
+    the rounding floor, max(1e-11, 1e-3 tol) times the field's scale.
     """
     n0 = backend.tol_n if n0 is None else n0
     order = float(backend.orders.get("max", 2.0))
@@ -117,7 +116,7 @@ def richardson(backend, scene, tol, *, n0=None, **options):
             rho = d1 / d2
             rho_hat = min(max(rho, 1.5), 2.0 ** order)
             est[k] = d2 / (rho_hat - 1.0)
-            if d2 > 1e-13 * _scale(s, k) and not (2 ** (order - 0.5) <= rho <= 2 ** (order + 0.5)):
+            if d2 > max(1e-11, 1e-3 * tol) * _scale(s, k) and not (2 ** (order - 0.5) <= rho <= 2 ** (order + 0.5)):
                 ok = False
         rel = max(est[k] / _scale(s, k) for k in est)
         if ok and rel <= tol:

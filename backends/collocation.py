@@ -34,6 +34,7 @@ import numpy as np
 from edema_verify import physics
 from edema_verify.grids import layer_grid
 from edema_verify.newton import ConvergenceError
+from edema_verify.norms import field_scale
 from edema_verify.solution import Solution, layer_index
 
 from .base import Backend, compare_points
@@ -190,7 +191,7 @@ class CollocationBackend(Backend):
         prob = _Problem(scene)
         y0 = prob.guess(x) if y0 is None else y0 / prob.sc
         try:
-            return self._run(prob, x, y0, tol, min(max_nodes, self.direct_nodes), fixed) + (None,)
+            return self._run(prob, x, y0, tol, min(max_nodes, self._cap(tol)), fixed) + (None,)
         except ConvergenceError as exc:
             first = exc
         if scene.kinematics == "small" and not scene.forced:
@@ -203,7 +204,7 @@ class CollocationBackend(Backend):
             final = t == 1.0
             try:
                 _, r = self._run(_Problem(scene.loaded(t), prob.scale), xg, g, tol if (final or fixed) else max(tol, 1e-5),
-                                 max_nodes if final else self.direct_nodes, fixed)
+                                 max_nodes if final else self._cap(1e-5), fixed)
             except ConvergenceError:
                 step /= 2
                 if step < 1.0 / 256:
@@ -213,6 +214,11 @@ class CollocationBackend(Backend):
             thetas.append(t)
             step = min(1.0, 1.5 * step)
         return prob, prev, thetas
+
+    def _cap(self, tol):
+        """Node cap for exploratory solves: a diverging solve_bvp multiplies nodes, a
+        converging one needs about tol^(-1/4) of them."""
+        return max(self.direct_nodes, int(50 * tol ** -0.25))
 
     def initial_mesh(self, scene):
         """Common s-mesh: the union of every layer's graded grid mapped to [0, 1]."""
@@ -283,8 +289,7 @@ class CollocationBackend(Backend):
             pts = compare_points(adapted)
             a, b = adapted.eval(pts), fine.eval(pts)
             est = {k: float(np.max(np.abs(a[k] - b[k]))) * 16.0 / 15.0 for k in ("p", "u")}
-            scale = {k: max(float(np.max(np.abs(a[k]))), 1e-8 * float(np.max(np.abs(a["p"]))), 1e-300)
-                     for k in ("p", "u")}
+            scale = {k: field_scale(a[k], a["p"]) for k in ("p", "u")}
             rel = max(est[k] / scale[k] for k in est)
             history.append({"bvp_tol": bvp_tol, "nodes": int(r.x.size), "estimate": rel})
             if rel <= tol:

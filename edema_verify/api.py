@@ -12,7 +12,10 @@ BACKENDS = {
     "fd": "edema_verify.backends.fd:FDBackend",
     "collocation": "edema_verify.backends.collocation:CollocationBackend",
     "fem": "edema_verify.backends.fem:FEMBackend",
+    "fem-p1": "edema_verify.backends.fem:FEMBackend",
 }
+#: constructor arguments of registry entries that share a class
+CONFIG = {"fem": {"degree": 2}, "fem-p1": {"degree": 1}}
 
 _cache = {}
 
@@ -27,7 +30,7 @@ def get_backend(name: str, **config):
     key = (name, tuple(sorted(config.items())))
     if key not in _cache:
         mod, cls = BACKENDS[name].split(":")
-        _cache[key] = getattr(importlib.import_module(mod), cls)(**config)
+        _cache[key] = getattr(importlib.import_module(mod), cls)(**{**CONFIG.get(name, {}), **config})
     return _cache[key]
 
 

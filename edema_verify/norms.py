@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["max_abs", "relative_max", "weighted_l2", "fit_order", "pairwise_orders"]
+__all__ = ["max_abs", "relative_max", "field_scale", "weighted_l2", "fit_order", "pairwise_orders"]
 
 
 def max_abs(a, b=None) -> float:
@@ -16,6 +16,16 @@ def relative_max(num, ref) -> float:
     scale = max_abs(ref)
     err = max_abs(num, ref)
     return err / scale if scale > 0 else err
+
+
+SCALE_FLOOR = 1e-4
+
+
+def field_scale(values, p_values) -> float:
+    """Scale for relative errors of a field: its max, floored at 1e-4 max|p|, so that a
+    field that is (nearly) identically zero, such as u when Γ̄ = 0, is measured against
+    the pressure scale instead of its own rounding noise."""
+    return max(max_abs(values), SCALE_FLOOR * max_abs(p_values), 1e-300)
 
 
 def weighted_l2(R, v, w=None) -> float:

@@ -1,0 +1,212 @@
+"""Galerkin backend on scikit-fem: Lagrange P1 or P2 for both u and p, Newton.
+
+Weak forms in the reference configuration (test functions v for momentum, q
+for mass, the R² of the spherical volume element written out; strains
+er = u′, et = u/R at the quadrature points, which are interior, so R > 0):
+
+    R_u(v) = ∫ R² S_RR v′ + (2R S_ΘΘ + R² ĉ p′ − R² b) v dR
+    R_p(q) = ∫ R² m̂ p′ q′ − R² (Ĵ Lp (Y − p) + q_m) q dR + ĉ Γ (p − p_outer) q |_{R=1}
+
+u(0) = 0 and u(1) = u_outer are imposed by row replacement (p(1) = p_outer when
+Γ = ∞); p′(0) = 0 and the regularity at R = 0 are natural, because every term
+carries R² (or 2R) and vanishes there. Constitutive functions and their
+derivatives come from :mod:`edema_verify.physics`, so the Jacobian is
+consistent by construction (checked by a Taylor test). Every Lp jump is a mesh
+node. Equal order is stable: p obeys its own elliptic mass balance (no
+inf–sup pairing as in incompressible flow); P2 is the default (order 3 in L²).
+
+Post-processing: u, p and their derivatives are evaluated element-wise from the
+element polynomials (derivatives one order lower than the values).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from edema_verify import physics
+from edema_verify.grids import layer_grid
+from edema_verify.solution import Solution
+
+from .base import Backend
+from .fd import solve_nonlinear
+
+__all__ = ["FEMBackend", "FEMSystem"]
+
+
+class FEMSystem:
+    def __init__(self, scene, nodes, degree):
+        from skfem import Basis, ElementLineP1, ElementLineP2, FacetBasis, MeshLine
+        self.scene = scene
+        self.degree = degree
+        self.nodes = np.asarray(nodes, dtype=float)
+        mesh = MeshLine(self.nodes).with_boundaries({"outer": lambda x: np.isclose(x[0], 1.0)})
+        el = ElementLineP2() if degree == 2 else ElementLineP1()
+        self.ib = Basis(mesh, el * el, intorder=2 * degree + 3)
+        self.fb = FacetBasis(mesh, el * el, facets="outer")
+        self.iu, self.ip = self.ib.split_indices()
+        self.bu = Basis(mesh, el)
+        locs = self.ib.doflocs[0]
+        dof_u = self.iu[np.isclose(locs[self.iu], 0.0) | np.isclose(locs[self.iu], 1.0)]
+        D = list(dof_u)
+        self.xD = {int(d): (scene.f.u_outer if np.isclose(locs[d], 1.0) else 0.0) for d in dof_u}
+        if math.isinf(scene.gamma):
+            d = int(self.ip[np.isclose(locs[self.ip], 1.0)][0])
+            D.append(d)
+            self.xD[d] = scene.f.p_outer
+        self.D = np.array(sorted(self.xD))
+        self.N = self.ib.N
+        self.Rq = self.ib.global_coordinates().value[0]
+        self._forms()
+
+    def _forms(self):
+        from skfem import BilinearForm, LinearForm
+        s = self.scene
+        kin, lam, mu, Y, G = s.kinematics, s.lam, s.mu, s.Y, s.gamma
+
+        def state(w):
+            R = w.x[0]
+            u, du = w.uu.value, w.uu.grad[0]
+            p, dp = w.pp.value, w.pp.grad[0]
+            return R, u, du, p, dp, du, u / R
+
+        @LinearForm
+        def residual(v, q, w):
+            R, u, du, p, dp, er, et = state(w)
+            Srr, Stt = physics.stresses(er, et, lam, mu, kin)
+            m, J, c = physics.fluid_coefficients(er, et, kin)
+            Lp = s.lp_at(R)
+            ru = R * R * Srr * v.grad[0] + (2 * R * Stt + R * R * c * dp) * v.value
+            rp = R * R * m * dp * q.grad[0] - R * R * J * Lp * (Y - p) * q.value
+            if s.forced:
+                ru = ru - R * R * s.f.b(R) * v.value
+                rp = rp - R * R * s.f.q(R, Lp) * q.value
+            return ru + rp
+
+        @BilinearForm
+        def jacobian(du_, dp_, v, q, w):
+            R, u, du, p, dp, er, et = state(w)
+            a_r, a_t, b_r, b_t = physics.stress_derivatives(er, et, lam, mu, kin)
+            m, J, c = physics.fluid_coefficients(er, et, kin)
+            (m_r, m_t), (J_r, J_t), (c_r, c_t) = physics.fluid_derivatives(er, et, kin)
+            Lp = s.lp_at(R)
+            der, det = du_.grad[0], du_.value / R
+            ju = (R * R * (a_r * der + a_t * det) * v.grad[0]
+                  + (2 * R * (b_r * der + b_t * det) + R * R * (c_r * der + c_t * det) * dp) * v.value
+                  + R * R * c * dp_.grad[0] * v.value)
+            jp = (R * R * ((m_r * der + m_t * det) * dp * q.grad[0] + m * dp_.grad[0] * q.grad[0])
+                  - R * R * Lp * (Y - p) * (J_r * der + J_t * det) * q.value
+                  + R * R * J * Lp * dp_.value * q.value)
+            return ju + jp
+
+        @LinearForm
+        def robin_res(v, q, w):
+            et = w.uu.value / w.x[0]
+            _, _, c = physics.fluid_coefficients(0 * et, et, kin)
+            return c * G * (w.pp.value - s.f.p_outer) * q.value
+
+        @BilinearForm
+        def robin_jac(du_, dp_, v, q, w):
+            et = w.uu.value / w.x[0]
+            _, _, c = physics.fluid_coefficients(0 * et, et, kin)
+            _, _, (c_r, c_t) = physics.fluid_derivatives(0 * et, et, kin)
+            return G * (c * dp_.value + c_t * du_.value / w.x[0] * (w.pp.value - s.f.p_outer)) * q.value
+
+        self._res, self._jac, self._rres, self._rjac = residual, jacobian, robin_res, robin_jac
+
+    def _fields(self, basis, x):
+        uu, pp = basis.interpolate(x)
+        return {"uu": uu, "pp": pp}
+
+    def residual(self, x):
+        from skfem import asm
+        F = asm(self._res, self.ib, **self._fields(self.ib, x))
+        if 0.0 < self.scene.gamma < math.inf:
+            F = F + asm(self._rres, self.fb, **self._fields(self.fb, x))
+        F[self.D] = x[self.D] - np.array([self.xD[int(d)] for d in self.D])
+        return F
+
+    def jacobian(self, x):
+        from skfem import asm
+        K = asm(self._jac, self.ib, **self._fields(self.ib, x))
+        if 0.0 < self.scene.gamma < math.inf:
+            K = K + asm(self._rjac, self.fb, **self._fields(self.fb, x))
+        keep = np.ones(self.N)
+        keep[self.D] = 0.0
+        return (sp.diags(keep) @ K + sp.diags(1.0 - keep)).tocsc()
+
+    def admissible(self, x):
+        if self.scene.kinematics == "small":
+            return True
+        f = self._fields(self.ib, x)
+        return bool(np.all(f["uu"].grad[0] > -1.0) and np.all(f["uu"].value / self.Rq > -1.0))
+
+    def evaluator(self, x):
+        """Element-wise evaluation of (u, u′, p, p′) at arbitrary points."""
+        verts = self.nodes
+        edofs = self.bu.element_dofs          # (2 or 3, nel), per-field numbering
+        xu, xp = x[self.iu], x[self.ip]
+        deg = self.degree
+
+        def interp(R):
+            R = np.asarray(R, dtype=float)
+            flat = R.ravel()
+            e = np.clip(np.searchsorted(verts, flat, side="left") - 1, 0, verts.size - 2)
+            h = verts[e + 1] - verts[e]
+            xi = (flat - verts[e]) / h
+            if deg == 1:
+                N = np.array([1 - xi, xi])
+                dN = np.array([-np.ones_like(xi), np.ones_like(xi)]) / h
+            else:
+                N = np.array([(1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)])
+                dN = np.array([4 * xi - 3, 4 * xi - 1, 4 - 8 * xi]) / h
+            out = {}
+            for name, vals in (("u", xu), ("p", xp)):
+                loc = vals[edofs[:, e]]
+                out[name] = np.sum(N * loc, axis=0).reshape(R.shape)
+                out["d" + name] = np.sum(dN * loc, axis=0).reshape(R.shape)
+            return out
+        return interp
+
+
+class FEMBackend(Backend):
+    serves = frozenset({("finite", "steady"), ("small", "steady")})
+    default_n = 100
+    tol_n = 16
+
+    def __init__(self, degree: int = 2):
+        if degree not in (1, 2):
+            from edema_verify.scene import ValidationError
+            raise ValidationError(f"fem degree must be 1 or 2, got {degree}")
+        self.degree = degree
+        self.name = "fem" if degree == 2 else "fem-p1"
+        self.orders = {"max": degree + 1.0, "L2": degree + 1.0, "H1": float(degree)}
+
+    def _solve(self, scene, n, level=0, guess=None, graded=True, **newton_opts):
+        t0 = time.perf_counter()
+        nodes = layer_grid(scene, n, level, graded=graded)
+        make = lambda sc: FEMSystem(sc, nodes, self.degree)
+        first = make(scene)
+        make_cached = lambda sc: first if sc is scene else make(sc)
+        warm = None
+        if guess is not None:
+            g = guess.eval(first.ib.doflocs[0])
+            warm = np.where(np.isin(np.arange(first.N), first.iu), g["u"], g["p"])
+        t1 = time.perf_counter()
+        sysm, res, info = solve_nonlinear(scene, make_cached, lambda st: np.zeros(st.N), warm=warm,
+                                          **newton_opts)
+        t2 = time.perf_counter()
+        interp = sysm.evaluator(res.x)
+        locs = sysm.ib.doflocs[0]
+        order = np.argsort(locs[sysm.iu])
+        R = locs[sysm.iu][order]
+        return Solution(scene=scene, backend=self.name, R=R, u=res.x[sysm.iu][order], p=res.x[sysm.ip][order],
+                        interpolant=interp, converged=True, message="Newton converged",
+                        iterations=res.iterations, residual=res.residual,
+                        resolution={"elements": int(nodes.size - 1), "degree": self.degree, "n": n,
+                                    "level": level, "nodes": int(R.size)},
+                        setup_time=t1 - t0, solve_time=t2 - t1,
+                        diagnostics={"newton_step": res.step, "continuation": info["continuation"],
+                                     "unknowns": int(sysm.N)})

@@ -95,7 +95,7 @@ def richardson(backend, scene, tol, *, n0=None, **options):
     the rounding floor, max(1e-11, 1e-3 tol) times the field's scale.
     """
     n0 = backend.tol_n if n0 is None else n0
-    order = float(backend.orders.get("max", 2.0))
+    order = float(backend.orders.get("max", backend.orders.get("L2", 2.0)))
     sols, diffs = [], []
     setup = solve = 0.0
     for level in range(backend.max_level + 1):

@@ -87,7 +87,7 @@ def radial_strain_from_stress(et, Srr, lam, mu, kinematics):
 def fluid_coefficients(er, et, kinematics):
     """(m̂, Ĵ, ĉ) = (a²/b, a²b, a²) for finite strain, (1, 1, 1) for small strain."""
     if kinematics == "small":
-        one = np.ones_like(np.asarray(er) + np.asarray(et))
+        one = 1.0 + 0.0 * (er + et)
         return one, one, one
     a, b = 1.0 + et, 1.0 + er
     return a * a / b, a * a * b, a * a

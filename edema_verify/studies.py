@@ -1,0 +1,102 @@
+"""Convergence studies: run a backend over a refinement sequence, measure errors
+in stated norms, detect pre-asymptotic and round-off points, fit observed orders.
+
+Norms (R² weight of the spherical volume element): ``max`` = max over a dense
+probe set, ``L2`` = (∫ R² e² dR)^½, ``H1`` = the same of the derivative error.
+Points whose error is within 1e3·eps of the field scale are round-off limited
+and dropped; of the rest, leading points are dropped while the pairwise rate
+differs from the last pairwise rate by more than 0.2 (pre-asymptotic, in the
+spirit of Celik et al. 2008's asymptotic-range check). The order is the
+least-squares slope over the points that remain (at least 4 are required to
+report a fit).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .norms import field_scale, fit_order, pairwise_orders, weighted_l2
+
+__all__ = ["Study", "convergence_study", "SEQUENCES", "select_asymptotic"]
+
+PROBE = np.linspace(0.0, 1.0, 20001)
+
+#: refinement sequences (n, levels) per backend: base n refined 2^level times
+SEQUENCES = {"fd": (20, range(0, 6)), "fem-p1": (20, range(0, 6)), "fem": (10, range(0, 5)),
+             "collocation": (4, range(0, 5))}
+
+
+@dataclass
+class Study:
+    backend: str
+    case: str
+    h: list
+    errors: dict                 # (field, norm) -> list of errors
+    times: list
+    orders: dict = field(default_factory=dict)       # (field, norm) -> fitted order or None
+    pairwise: dict = field(default_factory=dict)
+    used: dict = field(default_factory=dict)         # (field, norm) -> indices used in the fit
+    expected: dict = field(default_factory=dict)     # norm -> theoretical order
+
+    def table_rows(self):
+        rows = []
+        for (fld, norm), errs in self.errors.items():
+            rows.append({"backend": self.backend, "case": self.case, "field": fld, "norm": norm,
+                         "expected": self.expected.get(norm), "observed": self.orders.get((fld, norm)),
+                         "points_used": len(self.used.get((fld, norm), [])),
+                         "pairwise": self.pairwise.get((fld, norm)), "errors": errs})
+        return rows
+
+
+def select_asymptotic(h, err, scale, tol=0.2):
+    """Indices of the asymptotic, non-round-off points of an error sequence."""
+    idx = [i for i, e in enumerate(err) if e > 1e3 * np.finfo(float).eps * scale]
+    if len(idx) < 3:
+        return idx
+    hh, ee = np.asarray(h)[idx], np.asarray(err)[idx]
+    rates = pairwise_orders(hh, ee)
+    last = rates[-1]
+    start = 0
+    while start < len(rates) - 1 and abs(rates[start] - last) > tol:
+        start += 1
+    return idx[start:]
+
+
+def convergence_study(backend_name: str, case_name: str, *, n0=None, levels=None) -> Study:
+    from .api import get_backend
+    from .manufactured.cases import case
+    be = get_backend(backend_name)
+    c = case(case_name)
+    base, lev = SEQUENCES.get(backend_name, (20, range(0, 5)))
+    base = n0 or base
+    lev = list(levels if levels is not None else lev)
+    exact = c.exact(PROBE)
+    norms = [k for k in ("max", "L2", "H1") if k in be.orders] or ["max"]
+    errors = {(f, nm): [] for f in ("p", "u") for nm in norms}
+    h, times, prev = [], [], None
+    for L in lev:
+        t0 = time.perf_counter()
+        sol = prev = be.solve(c.scene, n=base, level=L, guess=prev)
+        times.append(time.perf_counter() - t0)
+        h.append(1.0 / (base * 2 ** L))
+        g = sol.eval(PROBE)
+        for f in ("p", "u"):
+            d = g[f] - exact[f]
+            for nm in norms:
+                if nm == "max":
+                    errors[(f, nm)].append(float(np.max(np.abs(d))))
+                elif nm == "L2":
+                    errors[(f, nm)].append(weighted_l2(PROBE, d))
+                else:
+                    errors[(f, nm)].append(weighted_l2(PROBE, g["d" + f] - exact["d" + f]))
+    st = Study(backend=backend_name, case=case_name, h=h, errors=errors, times=times,
+               expected={nm: be.orders.get(nm) for nm in norms})
+    for key, errs in errors.items():
+        scale = field_scale(exact[key[0]], exact["p"])
+        use = select_asymptotic(h, errs, scale)
+        st.used[key] = use
+        st.pairwise[key] = pairwise_orders(h, errs) if min(errs) > 0 else []
+        st.orders[key] = (fit_order(np.asarray(h)[use], np.asarray(errs)[use]) if len(use) >= 4 else None)
+    return st

@@ -1,0 +1,77 @@
+"""The manufactured cases: smooth chosen fields, forcing derived by sympy.
+
+Fields respect the structure (u odd, p even, so regular at R = 0), have
+inhomogeneous boundary data, and J is noticeably away from 1 in the finite
+cases (J from about 1.3 at the centre to about 0.86 at R = 1). The ``*-jump``
+cases keep smooth fields across an Lp jump; the forcing absorbs the jump
+(q depends on the layer's Lp).
+"""
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from edema_verify.scene import Forcing, Scene
+
+from . import symbolic
+from .symbolic import R
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    scene: Scene
+    u: object           # sympy expressions
+    p: object
+
+    @functools.cached_property
+    def _exact(self):
+        fu, fp = (sp.lambdify(R, e, "numpy") for e in (self.u, self.p))
+        dfu, dfp = (sp.lambdify(R, sp.diff(e, R), "numpy") for e in (self.u, self.p))
+        return fu, fp, dfu, dfp
+
+    def exact(self, Rv):
+        """dict u, du, p, dp of the manufactured solution."""
+        Rv = np.asarray(Rv, dtype=float)
+        fu, fp, dfu, dfp = self._exact
+        z = 0.0 * Rv
+        return {"u": fu(Rv) + z, "p": fp(Rv) + z, "du": dfu(Rv) + z, "dp": dfp(Rv) + z}
+
+
+U_FIN = sp.Rational(3, 20) * R - sp.Rational(1, 4) * R ** 3 + sp.Rational(1, 20) * R ** 5
+P_FIN = sp.Rational(1, 2) + sp.Rational(3, 10) * sp.cos(2 * R) - sp.Rational(1, 10) * R ** 2
+U_SMALL = sp.Rational(1, 50) * R * (1 - R ** 2) + sp.Rational(1, 100) * R ** 3
+P_SMALL = sp.Rational(2, 5) * sp.cos(sp.pi * R / 2) + sp.Rational(1, 10) * R ** 4
+
+SPECS = {
+    # name: (kinematics, edges, Lp, gamma, u, p)
+    "finite-smooth": ("finite", (), (2.0,), 1.5, U_FIN, P_FIN),
+    "finite-jump": ("finite", (0.2,), (10.0, 0.1), math.inf, U_FIN, P_FIN),
+    "small-smooth": ("small", (), (3.0,), 0.7, U_SMALL, P_SMALL),
+    "small-jump": ("small", (0.2,), (10.0, 0.1), 2.0, U_SMALL, P_SMALL),
+}
+LAM, MU, Y = 0.5, 0.25, 1.0
+
+
+@functools.lru_cache(maxsize=None)
+def case(name: str) -> Case:
+    """Build (and cache) a manufactured case; sympy runs only here."""
+    from edema_verify.scene import ValidationError
+    if name not in SPECS:
+        raise ValidationError(f"manufactured case must be one of {', '.join(SPECS)}, got {name!r}")
+    kin, edges, Lp, G, u, p = SPECS[name]
+    q, b, _ = symbolic.forcing_expressions(u, p, kin, LAM, MU, Y)
+    u1, p_out = symbolic.boundary_data(u, p, kin, G)
+    mass, mom = symbolic.lambdify_forcing(q, b)
+    fo = Forcing(mass=mass, momentum=mom, u_outer=u1, p_outer=p_out, name=name)
+    sc = Scene(name=name, kinematics=kin, regime="steady", edges=edges, Lp=Lp, Y=Y, gamma=G,
+               lam=LAM, mu=MU, forcing=fo)
+    return Case(name=name, scene=sc, u=u, p=p)
+
+
+def names():
+    return list(SPECS)

@@ -1,0 +1,64 @@
+"""Observed orders on manufactured solutions for every registered backend × case.
+
+Expected orders are read from each backend's ``orders`` (declared next to its
+code): fd 2 (max, L2); fem P1 2 (L2) / 1 (H1); fem P2 3 (max, L2) / 2 (H1);
+collocation 4 (max). Tolerance ±0.15, at least 4 asymptotic refinements.
+"""
+import numpy as np
+import pytest
+
+from edema_verify.api import backend_names, get_backend
+from edema_verify.manufactured.cases import names
+from edema_verify.studies import convergence_study
+
+pytestmark = [pytest.mark.convergence, pytest.mark.filterwarnings("ignore::UserWarning")]
+
+
+@pytest.mark.parametrize("case", names())
+@pytest.mark.parametrize("backend", backend_names())
+def test_observed_orders(backend, case):
+    st = convergence_study(backend, case)
+    be = get_backend(backend)
+    for (fld, norm), order in st.orders.items():
+        expected = be.orders[norm]
+        assert order is not None and len(st.used[(fld, norm)]) >= 4, \
+            f"{backend}/{case}: too few asymptotic points for {fld} {norm}: {st.errors[(fld, norm)]}"
+        assert abs(order - expected) <= 0.15, \
+            f"{backend}/{case}: observed {fld} {norm} order {order:.3f}, expected {expected} (pairwise {st.pairwise[(fld, norm)]})"
+
+
+def test_broken_boundary_closure_is_caught(monkeypatch):
+    """A first-order Robin closure (p_{N−1} in place of p_N) must fail the order check."""
+    from edema_verify.backends import fd
+    orig = fd.FDSystem.residual
+
+    def broken(self, x):
+        F = orig(self, x)
+        s = self.scene
+        if 0 < s.gamma < np.inf:
+            u, p = self.split(x)
+            F[-1] += s.gamma * (p[-1] - p[-2]) / (1.0 + s.gamma)    # flux now uses p_{N-1}
+        return F
+    monkeypatch.setattr(fd.FDSystem, "residual", broken)
+    st = convergence_study("fd", "small-smooth")
+    order = st.orders[("p", "max")]
+    assert order is not None and abs(order - 2.0) > 0.15, f"broken closure went unnoticed (order {order})"
+    assert order == pytest.approx(1.0, abs=0.2)
+
+
+def test_symbolic_forcing_satisfies_paper_equations():
+    from edema_verify.manufactured import cases, symbolic
+    for name in names():
+        c = cases.case(name)
+        kin = c.scene.kinematics
+        q, b, _ = symbolic.forcing_expressions(c.u, c.p, kin, c.scene.lam, c.scene.mu, c.scene.Y)
+        assert symbolic.check(c.u, c.p, q, b, kin, c.scene.lam, c.scene.mu, c.scene.Y) < 1e-12
+        assert symbolic.check(c.u, c.p, 1.001 * q, b, kin, c.scene.lam, c.scene.mu, c.scene.Y) > 1e-6
+
+
+def test_asymptotic_selection_drops_preasymptotic_and_roundoff():
+    from edema_verify.studies import select_asymptotic
+    h = [1 / 10, 1 / 20, 1 / 40, 1 / 80, 1 / 160, 1 / 320, 1 / 640]
+    err = [1e-1, 9e-2, 2.25e-2, 5.6e-3, 1.4e-3, 3.5e-4, 1e-20]
+    use = select_asymptotic(h, err, 1.0)
+    assert use == [1, 2, 3, 4, 5]

@@ -1,0 +1,541 @@
+"""``edema-verify report``: paper figures, cross-backend comparison, work-precision
+diagrams, convergence tables and a verdict on each claim of the paper.
+
+Everything is written to a temporary folder first and moved into place at the
+end, so an interrupted run leaves nothing half-written. Parameter sweeps go
+through a ``concurrent.futures.Executor`` (a process pool sized to the machine
+by default; any Executor, e.g. dask.distributed's, runs them unchanged);
+timings are measured serially in this process (median of repeats, warm-up
+excluded) so that sweeps do not disturb them.
+"""
+from __future__ import annotations
+
+import csv
+import datetime
+import json
+import math
+import os
+import platform
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+import warnings
+
+import numpy as np
+
+from .scene import named_scene
+
+__all__ = ["build_report"]
+
+GAMMAS_FIG3 = [0.01, 0.1, 1.0, 10.0, 100.0]
+BACKEND_TOLS = {"fd": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8], "fem": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9],
+                "fem-p1": [1e-4, 1e-5, 1e-6, 1e-7], "collocation": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]}
+R_PLOT = np.linspace(0.0, 1.0, 801)
+
+
+def _log(msg):
+    print(f"[report] {msg}", file=sys.stderr, flush=True)
+
+
+def _reference(scene):
+    """Reference solution: collocation at tol 1e-10, confirmed by fem P2 (and the exact
+    solution in small strain)."""
+    from .api import solve
+    from .exact import ExactSmallStrain
+    ref = solve(scene, "collocation", tol=1e-10)
+    check = solve(scene, "fem", n=2560)
+    probe = np.linspace(0, 1, 4001)
+    a, b = ref.eval(probe), check.eval(probe)
+    agree = max(_rel(a[k], b[k]) for k in ("p", "u"))
+    info = {"reference": "collocation tol=1e-10", "confirmed_by": "fem P2, 2560 elements",
+            "agreement": agree}
+    if scene.kinematics == "small":
+        e = ExactSmallStrain(scene).eval(probe)
+        info["exact_error"] = max(_rel(a[k], e[k]) for k in ("p", "u"))
+    return ref, info
+
+
+def _rel(a, b):
+    from .norms import field_scale
+    return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / field_scale(b, b))
+
+
+def _rel_pu(sol_eval, ref_eval):
+    from .norms import field_scale
+    return {k: float(np.max(np.abs(sol_eval[k] - ref_eval[k])) / field_scale(ref_eval[k], ref_eval["p"]))
+            for k in ("p", "u")}
+
+
+# ---- sweep tasks (top-level so a process pool can pickle them) -------------
+def _fig3_task(gamma, kinematics):
+    from .api import solve
+    sc = named_scene("fig3", gamma=gamma, kinematics=kinematics)
+    sol = solve(sc, "collocation", tol=1e-9)
+    F = sol.fields(R_PLOT)
+    return {"gamma": gamma, "kinematics": kinematics,
+            "fields": {k: np.asarray(v).tolist() for k, v in F.items()},
+            "periphery": sol.periphery(), "p0": float(F["p"][0]), "p1": float(F["p"][-1])}
+
+
+def _fig4_task(gamma):
+    from .api import solve
+    sol = solve(named_scene("fig3", gamma=gamma), "fd", tol=1e-6)
+    return {"gamma": gamma, **sol.periphery()}
+
+
+def _claims_task(kind, value):
+    """Small sweeps behind the claims table."""
+    from .api import solve
+    if kind == "lp":   # constant Lp, Γ = ∞, finite strain
+        sol = solve(named_scene("fig3", Lp=value, gamma="inf"), "fd", tol=1e-6)
+        pts = np.linspace(0, 1, 401)
+        p = sol.eval(pts)["p"]
+        return {"Lp": value, "max_p": float(p.max()), "p0": float(p[0]), "min_p": float(p.min())}
+    if kind == "gamma":
+        sol = solve(named_scene("fig3", gamma=value), "fd", tol=1e-7)
+        return {"gamma": value, "p1": float(sol.eval(np.array([1.0]))["p"][0])}
+    if kind == "stiff":
+        Lp, G, Y = value
+        sol = solve(named_scene("fig3", Lp_damaged=Lp, gamma=G, Y=Y), "fd", tol=1e-6)
+        p = sol.eval(np.linspace(0, 1, 2001))["p"]
+        return {"Lp": Lp, "gamma": G, "Y": Y, "max_p_minus_Y": float(p.max() - Y), "min_p": float(p.min())}
+    raise ValueError(kind)
+
+
+def _map(executor, fn, *iterables):
+    return list(executor.map(fn, *iterables))
+
+
+# ---- timings ----------------------------------------------------------------
+def _timed(fn, repeats):
+    fn()   # warm-up
+    ts, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t0)
+    return out, statistics.median(ts)
+
+
+def _work_precision(scene, ref, repeats, quick):
+    from .api import get_backend
+    probe = np.linspace(0, 1, 4001)
+    r = ref.eval(probe)
+    rows = []
+    for name, tols in BACKEND_TOLS.items():
+        be = get_backend(name)
+        for tol in (tols[::2] if quick else tols):
+            try:
+                sol, wall = _timed(lambda: be.solve(scene, tol=tol), repeats)
+            except Exception as exc:  # a loud failure is a row, not a crash
+                rows.append({"backend": name, "tol": tol, "error": None, "failed": str(exc)})
+                continue
+            err = _rel_pu(sol.eval(probe), r)
+            rows.append({"backend": name, "tol": tol, "error_p": err["p"], "error_u": err["u"],
+                         "error": max(err.values()), "estimate": sol.error_estimate["relative"],
+                         "time_s": wall, "setup_s": sol.setup_time, "solve_s": sol.solve_time,
+                         "resolution": sol.resolution})
+    return rows
+
+
+# ---- figures ----------------------------------------------------------------
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _fig3(data, path, title):
+    plt = _plt()
+    panels = [("J", "dilation $J$"), ("strain_r", "radial strain $f'-1$"),
+              ("strain_t", "circumferential strain $f/R-1$"), ("p", "pore pressure $p$"),
+              ("compressive_stress_r", r"$-\mathbf{e}_r\cdot\boldsymbol{\sigma}\cdot\mathbf{e}_r$"),
+              ("compressive_stress_t", r"$-\mathbf{e}_\theta\cdot\boldsymbol{\sigma}\cdot\mathbf{e}_\theta$")]
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
+    cmap = plt.get_cmap("viridis")
+    for ax, (key, label) in zip(axes.ravel(), panels):
+        for j, d in enumerate(data):
+            ax.plot(R_PLOT, d["fields"][key], color=cmap(j / max(1, len(data) - 1)),
+                    label=rf"$\bar\Gamma={d['gamma']:g}$")
+        ax.axvspan(0, 0.2, color="0.85", zorder=0)
+        if key.startswith("compressive"):
+            lo, hi = ax.get_ylim()
+            ax.axhspan(0, max(hi, 0), color="#cfe3f5", zorder=-1)
+            ax.axhspan(min(lo, 0), 0, color="#f0dcc4", zorder=-1)
+            ax.set_ylim(lo, hi)
+        ax.set_xlabel("$R$")
+        ax.set_title(label)
+        ax.set_xlim(0, 1)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _fig4(rows, path):
+    plt = _plt()
+    g = [r["gamma"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.semilogx(g, [r["max_compressive_stress_r"] for r in rows], "k-", label="max radial compressive stress")
+    ax.semilogx(g, [r["max_compressive_stress_t"] for r in rows], "k:", label="max hoop compressive stress")
+    ax.set_xlabel(r"$\bar\Gamma$")
+    ax.set_ylabel("max compressive stress, $0.2<R\\leq 1$")
+    ax2 = ax.twinx()
+    ax2.semilogx(g, [r["max_stretch_r"] for r in rows], "b--", label="max radial stretch")
+    ax2.semilogx(g, [r["max_stretch_t"] for r in rows], "b-.", label="max circumferential stretch")
+    ax2.set_ylabel("max stretch", color="b")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="center left")
+    ax.set_title("Fig 4: periphery maxima against $\\bar\\Gamma$")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _fig7(fin, small, path):
+    plt = _plt()
+    panels = [("stretch_r", "radial stretch"), ("stretch_t", "circumferential stretch"),
+              ("compressive_stress_r", "radial compressive stress"),
+              ("compressive_stress_t", "circumferential compressive stress")]
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    cmap = plt.get_cmap("viridis")
+    for ax, (key, label) in zip(axes.ravel(), panels):
+        for j, (a, b) in enumerate(zip(fin, small)):
+            c = cmap(j / max(1, len(fin) - 1))
+            ax.plot(R_PLOT, a["fields"][key], "-", color=c, label=rf"finite, $\bar\Gamma={a['gamma']:g}$")
+            ax.plot(R_PLOT, b["fields"][key], "--", color=c, label=rf"small, $\bar\Gamma={b['gamma']:g}$")
+        ax.axvspan(0, 0.2, color="0.85", zorder=0)
+        ax.set_xlabel("$R$")
+        ax.set_title(label)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Fig 7: finite (solid) against small-strain (dashed) models")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _wp_plot(rows, path, title):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for name in BACKEND_TOLS:
+        pts = [(r["time_s"], r["error"]) for r in rows if r["backend"] == name and r.get("error")]
+        if pts:
+            t, e = zip(*pts)
+            ax.loglog(t, e, "o-", label=name)
+    ax.set_xlabel("run time [s] (median of repeats, warm-up excluded)")
+    ax.set_ylabel("max relative error in p and u")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _conv_plot(st, path):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for (fld, norm), errs in st.errors.items():
+        ax.loglog(st.h, errs, "o-", label=f"{fld} {norm}: {st.orders[(fld, norm)]:.2f} (expect {st.expected[norm]:g})"
+                  if st.orders[(fld, norm)] is not None else f"{fld} {norm}")
+    ax.set_xlabel("h (base cells / interval per unit length)")
+    ax.set_ylabel("error")
+    ax.set_title(f"{st.backend} on {st.case}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+# ---- claims -----------------------------------------------------------------
+def _claims(fig3_fin, fig3_small, fig4_rows, lp_rows, g_rows, stiff_rows):
+    C = []
+
+    def add(num, words, measured, verdict, evidence):
+        C.append({"claim": num, "paper": words, "measured": measured, "verdict": verdict, "evidence": evidence})
+
+    maxp = max(max(r["max_p_minus_Y"] for r in stiff_rows),
+               max(max(d["fields"]["p"]) - 1.0 for d in fig3_fin + fig3_small))
+    minp = min(min(r["min_p"] for r in stiff_rows), min(min(d["fields"]["p"]) for d in fig3_fin + fig3_small))
+    add("1", "Steady p ≤ Ȳ everywhere; p ≥ 0 for Ȳ ≥ 0",
+        f"max(p − Ȳ) = {maxp:.2e}, min p = {minp:.2e} over fig3 (Γ̄ = 0.01…100, both kinematics) "
+        f"and {len(stiff_rows)} stiff cases (Lp̄ up to 1e6, Γ̄ 0…∞, Ȳ up to 3)",
+        "holds" if maxp <= 1e-10 and minp >= -1e-10 else "does not hold", "claims.csv, fig3.png")
+    small = [r for r in lp_rows if r["Lp"] <= 1e-2]
+    big = [r for r in lp_rows if r["Lp"] >= 1e2]
+    ratio = max(r["max_p"] / r["Lp"] for r in small)
+    gap = max(1.0 - r["p0"] for r in big)
+    add("2", "Lp̄ ≪ 1: p stays O(Lp̄ Ȳ); Lp̄ ≫ 1: p approaches Ȳ",
+        f"max p/(Lp̄ Ȳ) = {ratio:.4f} for Lp̄ ≤ 1e-2 (1/6 is the small-Lp̄ limit with p(1)=0); "
+        f"1 − p(0)/Ȳ ≤ {gap:.2e} for Lp̄ ≥ 1e2 (constant Lp̄, Γ̄ = ∞)",
+        "holds" if ratio < 0.2 and gap < 0.25 else "holds only in part", "claims.csv")
+    g_rows = sorted(g_rows, key=lambda r: r["gamma"])
+    add("3", "Γ̄ → ∞ reduces (3.7) to p(1) = 0",
+        "; ".join(f"Γ̄={r['gamma']:g}: p(1)={r['p1']:.3e}" for r in g_rows),
+        "holds" if all(a["p1"] > b["p1"] for a, b in zip(g_rows, g_rows[1:])) and g_rows[-1]["p1"] < 1e-6
+        else "does not hold", "claims.csv")
+    fin = sorted(fig3_fin, key=lambda d: d["gamma"])
+    strain = [max(np.max(np.abs(d["fields"]["strain_r"])), np.max(np.abs(d["fields"]["strain_t"]))) for d in fin]
+    comp = [r["max_compressive_stress_r"] for r in sorted(fig4_rows, key=lambda r: r["gamma"])]
+    J0 = [d["fields"]["J"][0] for d in fin]
+    J1 = [d["fields"]["J"][-1] for d in fin]
+    st_min = [min(d["fields"]["strain_t"][1:-1]) for d in fin]
+    p0 = [d["p0"] for d in fin]
+    mono_s = all(a < b for a, b in zip(strain, strain[1:]))
+    mono_c = all(a >= b for a, b in zip(comp, comp[1:]))
+    add("4a", "Fig 3: larger Γ̄ gives larger strains",
+        "max |strain| over Γ̄ = " + ", ".join(f"{s:.4f}" for s in strain), "holds" if mono_s else "does not hold",
+        "fig3.png")
+    add("4b", "Fig 3/4: larger Γ̄ gives smaller compressive stress",
+        f"periphery max radial compressive stress from {comp[0]:.4f} (Γ̄={fig4_rows[0]['gamma']:g}) to "
+        f"{comp[-1]:.4f} (Γ̄={fig4_rows[-1]['gamma']:g}), monotone: {mono_c}",
+        "holds" if mono_c else "holds only in part", "fig4.png")
+    swell = all(j > 1 for j in J0) and all(j < 1 for j in J1)
+    add("4c", "the centre swells (J > 1), the outer region is compressed (J < 1)",
+        "J(0) = " + ", ".join(f"{j:.4f}" for j in J0) + "; J(1) = " + ", ".join(f"{j:.4f}" for j in J1),
+        "holds" if swell else ("holds only in part" if all(j > 1 for j in J0) else "does not hold"), "fig3.png")
+    add("4d", "the whole tissue is stretched circumferentially",
+        "min over 0<R<1 of f/R − 1: " + ", ".join(f"{s:.2e}" for s in st_min),
+        "holds" if all(s > 0 for s in st_min) else "does not hold", "fig3.png")
+    add("4e", "regardless of Γ̄, p approaches Ȳ in the centre",
+        "p(0)/Ȳ = " + ", ".join(f"{p:.4f}" for p in p0) + " for Γ̄ = " + ", ".join(f"{d['gamma']:g}" for d in fin),
+        "holds" if min(p0) > 0.9 else ("holds only in part" if max(p0) > 0.9 else "does not hold"),
+        "fig3.png (the damaged core R < 0.2 with Lp̄ = 10 has √Lp̄·0.2 ≈ 0.63, too small for p to reach Ȳ)")
+    add("5", "Early times: e = Lp̄ Ȳ t (A.5)", "not evaluated: the dynamic scene (issue 5) is not implemented yet",
+        "not evaluated", "-")
+    add("6", "t_ss constant for Lp̄ ≪ 1, t_ss ≈ 1.25/Lp̄ for Lp̄ ≫ 1",
+        "not evaluated: the dynamic scene (issue 5) is not implemented yet", "not evaluated", "-")
+    diffs = []
+    for a, b in zip(fig3_fin, fig3_small):
+        if a["gamma"] in (0.01, 1.0, 100.0):
+            for k in ("stretch_r", "stretch_t", "compressive_stress_r", "compressive_stress_t"):
+                x, y = np.asarray(a["fields"][k]), np.asarray(b["fields"][k])
+                diffs.append(float(np.max(np.abs(x - y)) / np.max(np.abs(y - (1.0 if "stretch" in k else 0.0)))))
+    smax = max(max(np.max(np.abs(d["fields"]["strain_r"])), np.max(np.abs(d["fields"]["strain_t"]))) for d in fig3_fin)
+    add("7", "Fig 7: finite and small-strain models agree qualitatively at strains above 5 %",
+        f"max strain {smax:.3f}; max relative difference of stretch−1 / compressive stress between the "
+        f"models {max(diffs):.2f} (Γ̄ = 0.01, 1, 100)",
+        "holds" if max(diffs) < 0.5 else "holds only in part", "fig7.png")
+    return C
+
+
+def _environment():
+    import importlib.metadata as md
+    vers = {}
+    for pkg in ("numpy", "scipy", "scikit-fem", "sympy", "matplotlib", "mpmath"):
+        try:
+            vers[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            vers[pkg] = "not installed"
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"python": platform.python_version(), "packages": vers, "cpu": cpu, "cores": os.cpu_count(),
+            "platform": platform.platform(), "date": datetime.datetime.now().isoformat(timespec="seconds")}
+
+
+def build_report(out="edema-report", quick=False, executor=None) -> dict:
+    """Build the report into ``out``; returns a summary (files, wall time, claims)."""
+    from concurrent.futures import ProcessPoolExecutor
+    from .api import solve
+    from .manufactured.cases import names
+    from .studies import convergence_study
+    from .api import backend_names
+
+    t_start = time.perf_counter()
+    out = os.path.abspath(out)
+    parent = os.path.dirname(out) or "."
+    os.makedirs(parent, exist_ok=True)
+    tmp = tempfile.mkdtemp(prefix=".report-", dir=parent)
+    own_pool = executor is None
+    if own_pool:
+        executor = ProcessPoolExecutor(max_workers=os.cpu_count() or 1)
+    try:
+        warnings.simplefilter("ignore", UserWarning)
+        _log("Fig 3 / Fig 7 profiles (collocation, tol 1e-9)")
+        fig3_fin = _map(executor, _fig3_task, GAMMAS_FIG3, ["finite"] * 5)
+        fig3_small = _map(executor, _fig3_task, GAMMAS_FIG3, ["small"] * 5)
+        _fig3(fig3_fin, os.path.join(tmp, "fig3.png"), "Fig 3: finite strain, $\\bar L_p$ = 10 (R < 0.2), 0.1 (R > 0.2)")
+        _fig7([d for d in fig3_fin if d["gamma"] in (0.01, 1.0, 100.0)],
+              [d for d in fig3_small if d["gamma"] in (0.01, 1.0, 100.0)], os.path.join(tmp, "fig7.png"))
+        _log("Fig 4 sweep over Γ̄ (fd, tol 1e-6)")
+        g4 = list(np.logspace(-2, 2, 9 if quick else 41))
+        fig4_rows = _map(executor, _fig4_task, g4)
+        _fig4(fig4_rows, os.path.join(tmp, "fig4.png"))
+
+        _log("claims sweeps")
+        lp_rows = _map(executor, _claims_task, ["lp"] * 6, [1e-4, 1e-3, 1e-2, 1e2, 1e3, 1e4])
+        g_rows = _map(executor, _claims_task, ["gamma"] * 5, [1.0, 1e2, 1e4, 1e6, 1e8])
+        stiff = [(Lp, G, Y) for Lp in (1e-6, 1e4, 1e6) for G in (0.0, 1.0, math.inf) for Y in (1.0, 3.0)]
+        if quick:
+            stiff = stiff[::3]
+        stiff_rows = _map(executor, _claims_task, ["stiff"] * len(stiff), stiff)
+
+        _log("cross-backend comparison and work-precision (timed serially)")
+        comparison, wp = [], {}
+        repeats = 1 if quick else 3
+        for label, sc in (("fig3 finite, Γ̄=1", named_scene("fig3")),
+                          ("fig3 small strain, Γ̄=1", named_scene("fig3", kinematics="small"))):
+            ref, info = _reference(sc)
+            rows = _work_precision(sc, ref, repeats, quick)
+            wp[label] = {"reference": info, "rows": rows}
+            fname = "wp_finite.png" if "finite" in label else "wp_small.png"
+            _wp_plot(rows, os.path.join(tmp, fname), f"error against run time: {label}")
+            probe = np.linspace(0, 1, 4001)
+            finest = {}
+            for name, tols in BACKEND_TOLS.items():
+                finest[name] = solve(sc, name, tol=tols[-1]).eval(probe)
+            if sc.kinematics == "small":
+                from .exact import ExactSmallStrain
+                finest["exact"] = ExactSmallStrain(sc).eval(probe)
+            names_ = list(finest)
+            for i, a in enumerate(names_):
+                for b in names_[i + 1:]:
+                    d = _rel_pu(finest[a], finest[b])
+                    comparison.append({"scene": label, "a": a, "b": b, "rel_diff_p": d["p"], "rel_diff_u": d["u"]})
+
+        _log("convergence studies on manufactured solutions")
+        studies = []
+        for be in backend_names():
+            for cname in (names()[:2] + names()[2:3] if quick else names()):
+                st = convergence_study(be, cname)
+                studies.append(st)
+                _conv_plot(st, os.path.join(tmp, f"conv_{be}_{cname}.png"))
+
+        claims = _claims(fig3_fin, fig3_small, fig4_rows, lp_rows, g_rows, stiff_rows)
+        env = _environment()
+        wall = time.perf_counter() - t_start
+        data = {"fig3": fig3_fin, "fig3_small": fig3_small, "fig4": fig4_rows, "claims_sweeps":
+                {"lp": lp_rows, "gamma": g_rows, "stiff": stiff_rows}, "work_precision": wp,
+                "comparison": comparison, "convergence": [r for st in studies for r in st.table_rows()],
+                "claims": claims, "environment": env, "wall_time_s": wall, "quick": quick}
+        from .cli import jsonable
+        with open(os.path.join(tmp, "data.json"), "w") as fh:
+            json.dump(jsonable(data), fh)
+        with open(os.path.join(tmp, "claims.csv"), "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=["claim", "paper", "measured", "verdict", "evidence"])
+            w.writeheader()
+            w.writerows(claims)
+        with open(os.path.join(tmp, "comparison.csv"), "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=["scene", "a", "b", "rel_diff_p", "rel_diff_u"])
+            w.writeheader()
+            w.writerows(comparison)
+        md = _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick)
+        with open(os.path.join(tmp, "report.md"), "w") as fh:
+            fh.write(md)
+        with open(os.path.join(tmp, "index.html"), "w") as fh:
+            fh.write(_html(md))
+        if os.path.exists(out):
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+        files = sorted(os.listdir(out))
+        _log(f"wrote {len(files)} files to {out} in {wall:.1f} s")
+        return {"out": out, "files": files, "wall_time_s": wall, "claims": claims}
+    finally:
+        if own_pool:
+            executor.shutdown()
+        if os.path.exists(tmp):
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _fmt(x):
+    return "—" if x is None else (f"{x:.3g}" if isinstance(x, float) else str(x))
+
+
+def _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick):
+    L = ["# edema-verify report", "",
+         f"{'Quick' if quick else 'Full'} run, {wall:.1f} s wall time.", "",
+         "## 1. Paper figures", "", "![Fig 3](fig3.png)", "", "![Fig 4](fig4.png)", "", "![Fig 7](fig7.png)", "",
+         "Fig 5 and Fig 6 (dynamics) are not produced: the dynamic scene is not implemented in this version.", "",
+         "## 2. Cross-backend comparison (each backend at its finest tolerance)", "",
+         "| scene | a | b | max rel. diff p | max rel. diff u |", "|---|---|---|---|---|"]
+    L += [f"| {c['scene']} | {c['a']} | {c['b']} | {c['rel_diff_p']:.2e} | {c['rel_diff_u']:.2e} |" for c in comparison]
+    L += ["", "## 3. Error against run time", ""]
+    for label, d in wp.items():
+        ref = d["reference"]
+        L += [f"### {label}", "", f"Reference: {ref['reference']}, confirmed by {ref['confirmed_by']} to "
+              f"{ref['agreement']:.1e}" + (f"; its error against the exact solution {ref['exact_error']:.1e}"
+                                            if "exact_error" in ref else "") + ".", "",
+              f"![work-precision]({'wp_finite.png' if 'finite' in label else 'wp_small.png'})", "",
+              "| backend | tol | error | own estimate | time [s] | setup [s] | solve [s] | resolution |",
+              "|---|---|---|---|---|---|---|---|"]
+        for r in d["rows"]:
+            if r.get("error") is None:
+                L.append(f"| {r['backend']} | {r['tol']:g} | failed: {r.get('failed', '')} | | | | | |")
+            else:
+                L.append(f"| {r['backend']} | {r['tol']:g} | {r['error']:.2e} | {r['estimate']:.2e} | "
+                         f"{r['time_s']:.4f} | {r['setup_s']:.4f} | {r['solve_s']:.4f} | {r['resolution']} |")
+        L.append("")
+    L += ["## 4. Stiff and extreme cases (fd, tol 1e-6)", "",
+          "| Lp̄ damaged | Γ̄ | Ȳ | max(p − Ȳ) | min p |", "|---|---|---|---|---|"]
+    L += [f"| {r['Lp']:g} | {r['gamma']:g} | {r['Y']:g} | {r['max_p_minus_Y']:.2e} | {r['min_p']:.2e} |"
+          for r in stiff_rows]
+    L += ["", "## 5. Convergence on manufactured solutions", "",
+          "| backend | case | field | norm | expected | observed | points | pairwise rates |",
+          "|---|---|---|---|---|---|---|---|"]
+    for st in studies:
+        for r in st.table_rows():
+            L.append(f"| {r['backend']} | {r['case']} | {r['field']} | {r['norm']} | {_fmt(r['expected'])} | "
+                     f"{_fmt(r['observed'])} | {r['points_used']} | "
+                     f"{', '.join(f'{x:.2f}' for x in r['pairwise'])} |")
+    L += ["", "Plots: " + ", ".join(f"[{st.backend}/{st.case}](conv_{st.backend}_{st.case}.png)" for st in studies), "",
+          "## 6. Claims of the paper", "", "| # | the paper says | measured | verdict | evidence |",
+          "|---|---|---|---|---|"]
+    L += [f"| {c['claim']} | {c['paper']} | {c['measured']} | **{c['verdict']}** | {c['evidence']} |" for c in claims]
+    L += ["", "## 7. Environment", "", f"Python {env['python']} on {env['cpu']} ({env['cores']} cores), "
+          f"{env['platform']}, {env['date']}.", "",
+          ", ".join(f"{k} {v}" for k, v in env["packages"].items()), ""]
+    return "\n".join(L)
+
+
+def _html(md):
+    """Minimal Markdown → HTML (headings, tables, images, paragraphs) for index.html."""
+    import html
+    import re
+    out, in_table = ["<!doctype html><html><head><meta charset='utf-8'><title>edema-verify report</title>"
+                     "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse;"
+                     "font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}</style>"
+                     "</head><body>"], False
+
+    def inline(t):
+        t = html.escape(t)
+        t = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", r"<img alt='\1' src='\2'>", t)
+        t = re.sub(r"\[([^\]]*)\]\(([^)]+)\)", r"<a href='\2'>\1</a>", t)
+        return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", t)
+    for line in md.splitlines():
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if all(set(c) <= set("-") for c in cells):
+                continue
+            if not in_table:
+                out.append("<table>")
+                in_table = True
+                out.append("<tr>" + "".join(f"<th>{inline(c)}</th>" for c in cells) + "</tr>")
+            else:
+                out.append("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in cells) + "</tr>")
+            continue
+        if in_table:
+            out.append("</table>")
+            in_table = False
+        m = re.match(r"(#+) (.*)", line)
+        if m:
+            n = len(m.group(1))
+            out.append(f"<h{n}>{inline(m.group(2))}</h{n}>")
+        elif line.strip():
+            out.append(f"<p>{inline(line)}</p>")
+    if in_table:
+        out.append("</table>")
+    out.append("</body></html>")
+    return "\n".join(out)

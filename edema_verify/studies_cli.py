@@ -1,0 +1,116 @@
+"""The study verbs of the CLI: ``report``, ``convergence``, ``compare``."""
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+import numpy as np
+
+
+def register(sub):
+    r = sub.add_parser("report", help="paper figures, comparisons, work-precision, claims verdicts")
+    r.add_argument("--out", default="edema-report")
+    r.add_argument("--quick", action="store_true")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=_report)
+    c = sub.add_parser("convergence", help="observed orders on manufactured solutions")
+    c.add_argument("--backend", action="append")
+    c.add_argument("--scene", action="append", help="manufactured case (default: all)")
+    c.add_argument("--out", default="edema-convergence")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=_convergence)
+    m = sub.add_parser("compare", help="max differences between backends on a scene")
+    m.add_argument("--scene", default="fig3")
+    m.add_argument("--set", action="append", metavar="KEY=VALUE")
+    m.add_argument("--backend", action="append")
+    m.add_argument("--tol", type=float, default=1e-8)
+    m.add_argument("--json", action="store_true")
+    m.set_defaults(func=_compare)
+
+
+def _report(args):
+    from .report import build_report
+    summary = build_report(args.out, quick=args.quick)
+    if args.json:
+        from .cli import jsonable
+        print(json.dumps(jsonable(summary)))
+    else:
+        print(f"report written to {summary['out']} in {summary['wall_time_s']:.1f} s: "
+              f"{', '.join(summary['files'])}")
+        for c in summary["claims"]:
+            print(f"  claim {c['claim']:>3}: {c['verdict']:<18} {c['measured']}")
+    return 0
+
+
+def _convergence(args):
+    from .api import backend_names, get_backend
+    from .manufactured.cases import names
+    from .report import _conv_plot
+    from .studies import convergence_study
+    from .cli import jsonable
+    backends = args.backend or backend_names()
+    cases = args.scene or names()
+    for b in backends:
+        get_backend(b)
+    tmp = args.out + ".partial"
+    os.makedirs(tmp, exist_ok=True)
+    rows = []
+    for b in backends:
+        for c in cases:
+            print(f"[convergence] {b} on {c}", file=sys.stderr, flush=True)
+            st = convergence_study(b, c)
+            _conv_plot(st, os.path.join(tmp, f"conv_{b}_{c}.png"))
+            rows += st.table_rows()
+    with open(os.path.join(tmp, "convergence.json"), "w") as fh:
+        json.dump(jsonable(rows), fh)
+    lines = ["| backend | case | field | norm | expected | observed | points |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        obs = "—" if r["observed"] is None else f"{r['observed']:.3f}"
+        lines.append(f"| {r['backend']} | {r['case']} | {r['field']} | {r['norm']} | {r['expected']:g} | {obs} | {r['points_used']} |")
+    with open(os.path.join(tmp, "convergence.md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+    if os.path.exists(args.out):
+        import shutil
+        shutil.rmtree(args.out)
+    os.replace(tmp, args.out)
+    if args.json:
+        print(json.dumps(jsonable(rows)))
+    else:
+        print("\n".join(lines))
+    return 0
+
+
+def _compare(args):
+    from .api import backend_names, get_backend
+    from .cli import jsonable
+    from .norms import field_scale
+    from .scene import ValidationError, named_scene
+    settings = dict(s.split("=", 1) for s in (args.set or []) if "=" in s)
+    scene = named_scene(args.scene, **settings)
+    probe = np.linspace(0, 1, 4001)
+    sols = {}
+    for b in args.backend or backend_names():
+        be = get_backend(b)
+        try:
+            be.check(scene)
+        except Exception:
+            continue
+        sols[b] = be.solve(scene, tol=args.tol).eval(probe)
+    if scene.kinematics == "small" and scene.regime == "steady":
+        from .exact import ExactSmallStrain
+        sols["exact"] = ExactSmallStrain(scene).eval(probe)
+    if len(sols) < 2:
+        raise ValidationError("compare needs at least two backends that serve the scene")
+    names = list(sols)
+    rows = []
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            rows.append({"a": a, "b": b, **{k: float(np.max(np.abs(sols[a][k] - sols[b][k])) /
+                                                 field_scale(sols[b][k], sols[b]["p"])) for k in ("p", "u")}})
+    if args.json:
+        print(json.dumps(jsonable({"scene": args.scene, "params": scene.params(), "tol": args.tol, "pairs": rows})))
+    else:
+        for r in rows:
+            print(f"{r['a']:>12} vs {r['b']:<12} max rel diff p {r['p']:.2e}  u {r['u']:.2e}")
+    return 0

@@ -58,7 +58,7 @@ class FEMSystem:
             self.xD[d] = scene.f.p_outer
         self.D = np.array(sorted(self.xD))
         self.N = self.ib.N
-        self.Rq = self.ib.global_coordinates().value[0]
+        self.Rq = self.ib.global_coordinates()[0]
         self._forms()
 
     def _forms(self):
@@ -68,8 +68,8 @@ class FEMSystem:
 
         def state(w):
             R = w.x[0]
-            u, du = w.uu.value, w.uu.grad[0]
-            p, dp = w.pp.value, w.pp.grad[0]
+            u, du = w.uu, w.uu.grad[0]
+            p, dp = w.pp, w.pp.grad[0]
             return R, u, du, p, dp, du, u / R
 
         @LinearForm
@@ -78,11 +78,11 @@ class FEMSystem:
             Srr, Stt = physics.stresses(er, et, lam, mu, kin)
             m, J, c = physics.fluid_coefficients(er, et, kin)
             Lp = s.lp_at(R)
-            ru = R * R * Srr * v.grad[0] + (2 * R * Stt + R * R * c * dp) * v.value
-            rp = R * R * m * dp * q.grad[0] - R * R * J * Lp * (Y - p) * q.value
+            ru = R * R * Srr * v.grad[0] + (2 * R * Stt + R * R * c * dp) * v
+            rp = R * R * m * dp * q.grad[0] - R * R * J * Lp * (Y - p) * q
             if s.forced:
-                ru = ru - R * R * s.f.b(R) * v.value
-                rp = rp - R * R * s.f.q(R, Lp) * q.value
+                ru = ru - R * R * s.f.b(R) * v
+                rp = rp - R * R * s.f.q(R, Lp) * q
             return ru + rp
 
         @BilinearForm
@@ -92,27 +92,27 @@ class FEMSystem:
             m, J, c = physics.fluid_coefficients(er, et, kin)
             (m_r, m_t), (J_r, J_t), (c_r, c_t) = physics.fluid_derivatives(er, et, kin)
             Lp = s.lp_at(R)
-            der, det = du_.grad[0], du_.value / R
+            der, det = du_.grad[0], du_ / R
             ju = (R * R * (a_r * der + a_t * det) * v.grad[0]
-                  + (2 * R * (b_r * der + b_t * det) + R * R * (c_r * der + c_t * det) * dp) * v.value
-                  + R * R * c * dp_.grad[0] * v.value)
+                  + (2 * R * (b_r * der + b_t * det) + R * R * (c_r * der + c_t * det) * dp) * v
+                  + R * R * c * dp_.grad[0] * v)
             jp = (R * R * ((m_r * der + m_t * det) * dp * q.grad[0] + m * dp_.grad[0] * q.grad[0])
-                  - R * R * Lp * (Y - p) * (J_r * der + J_t * det) * q.value
-                  + R * R * J * Lp * dp_.value * q.value)
+                  - R * R * Lp * (Y - p) * (J_r * der + J_t * det) * q
+                  + R * R * J * Lp * dp_ * q)
             return ju + jp
 
         @LinearForm
         def robin_res(v, q, w):
-            et = w.uu.value / w.x[0]
+            et = w.uu / w.x[0]
             _, _, c = physics.fluid_coefficients(0 * et, et, kin)
-            return c * G * (w.pp.value - s.f.p_outer) * q.value
+            return c * G * (w.pp - s.f.p_outer) * q
 
         @BilinearForm
         def robin_jac(du_, dp_, v, q, w):
-            et = w.uu.value / w.x[0]
+            et = w.uu / w.x[0]
             _, _, c = physics.fluid_coefficients(0 * et, et, kin)
             _, _, (c_r, c_t) = physics.fluid_derivatives(0 * et, et, kin)
-            return G * (c * dp_.value + c_t * du_.value / w.x[0] * (w.pp.value - s.f.p_outer)) * q.value
+            return G * (c * dp_ + c_t * du_ / w.x[0] * (w.pp - s.f.p_outer)) * q
 
         self._res, self._jac, self._rres, self._rjac = residual, jacobian, robin_res, robin_jac
 
@@ -141,7 +141,7 @@ class FEMSystem:
         if self.scene.kinematics == "small":
             return True
         f = self._fields(self.ib, x)
-        return bool(np.all(f["uu"].grad[0] > -1.0) and np.all(f["uu"].value / self.Rq > -1.0))
+        return bool(np.all(f["uu"].grad[0] > -1.0) and np.all(f["uu"] / self.Rq > -1.0))
 
     def evaluator(self, x):
         """Element-wise evaluation of (u, u′, p, p′) at arbitrary points."""

@@ -40,26 +40,25 @@ def _log(msg):
 
 
 def _reference(scene):
-    """Reference solution: collocation at tol 1e-10, confirmed by fem P2 (and the exact
-    solution in small strain)."""
+    """Reference: collocation at tol 1e-10, confirmed by an independent backend — fem P2
+    on 2560 and 5120 elements, Richardson-extrapolated (order 3) — and, in small
+    strain, by the exact solution. ``agreement`` bounds the reference's error; points
+    with an error below 100× that are not resolved by it and are not plotted."""
     from .api import solve
     from .exact import ExactSmallStrain
     ref = solve(scene, "collocation", tol=1e-10)
-    check = solve(scene, "fem", n=2560)
     probe = np.linspace(0, 1, 4001)
-    a, b = ref.eval(probe), check.eval(probe)
-    agree = max(_rel(a[k], b[k]) for k in ("p", "u"))
-    info = {"reference": "collocation tol=1e-10", "confirmed_by": "fem P2, 2560 elements",
-            "agreement": agree}
+    c, f = solve(scene, "fem", n=2560).eval(probe), solve(scene, "fem", n=5120).eval(probe)
+    ext = {k: (8 * f[k] - c[k]) / 7 for k in ("p", "u")}
+    a = ref.eval(probe)
+    info = {"reference": "collocation tol=1e-10",
+            "confirmed_by": "fem P2 on 2560/5120 elements, Richardson-extrapolated",
+            "agreement": max(_rel_pu(a, {**ext, "p": ext["p"]}).values())}
     if scene.kinematics == "small":
         e = ExactSmallStrain(scene).eval(probe)
-        info["exact_error"] = max(_rel(a[k], e[k]) for k in ("p", "u"))
+        info["exact_error"] = max(_rel_pu(a, e).values())
+        info["agreement"] = max(info["agreement"], info["exact_error"])
     return ref, info
-
-
-def _rel(a, b):
-    from .norms import field_scale
-    return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / field_scale(b, b))
 
 
 def _rel_pu(sol_eval, ref_eval):
@@ -119,7 +118,7 @@ def _timed(fn, repeats):
     return out, statistics.median(ts)
 
 
-def _work_precision(scene, ref, repeats, quick):
+def _work_precision(scene, ref, floor, repeats, quick):
     from .api import get_backend
     probe = np.linspace(0, 1, 4001)
     r = ref.eval(probe)
@@ -134,6 +133,7 @@ def _work_precision(scene, ref, repeats, quick):
                 continue
             err = _rel_pu(sol.eval(probe), r)
             rows.append({"backend": name, "tol": tol, "error_p": err["p"], "error_u": err["u"],
+                         "resolved": max(err.values()) >= 100 * floor,
                          "error": max(err.values()), "estimate": sol.error_estimate["relative"],
                          "time_s": wall, "setup_s": sol.setup_time, "solve_s": sol.solve_time,
                          "resolution": sol.resolution})
@@ -223,7 +223,8 @@ def _wp_plot(rows, path, title):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 5))
     for name in BACKEND_TOLS:
-        pts = [(r["time_s"], r["error"]) for r in rows if r["backend"] == name and r.get("error")]
+        pts = [(r["time_s"], r["error"]) for r in rows
+               if r["backend"] == name and r.get("error") and r.get("resolved")]
         if pts:
             t, e = zip(*pts)
             ax.loglog(t, e, "o-", label=name)
@@ -389,7 +390,7 @@ def build_report(out="edema-report", quick=False, executor=None) -> dict:
         for label, sc in (("fig3 finite, Γ̄=1", named_scene("fig3")),
                           ("fig3 small strain, Γ̄=1", named_scene("fig3", kinematics="small"))):
             ref, info = _reference(sc)
-            rows = _work_precision(sc, ref, repeats, quick)
+            rows = _work_precision(sc, ref, info["agreement"], repeats, quick)
             wp[label] = {"reference": info, "rows": rows}
             fname = "wp_finite.png" if "finite" in label else "wp_small.png"
             _wp_plot(rows, os.path.join(tmp, fname), f"error against run time: {label}")
@@ -469,13 +470,14 @@ def _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick):
               f"{ref['agreement']:.1e}" + (f"; its error against the exact solution {ref['exact_error']:.1e}"
                                             if "exact_error" in ref else "") + ".", "",
               f"![work-precision]({'wp_finite.png' if 'finite' in label else 'wp_small.png'})", "",
+              "Rows marked * have an error below 100× the reference's own accuracy and are not plotted.", "",
               "| backend | tol | error | own estimate | time [s] | setup [s] | solve [s] | resolution |",
               "|---|---|---|---|---|---|---|---|"]
         for r in d["rows"]:
             if r.get("error") is None:
                 L.append(f"| {r['backend']} | {r['tol']:g} | failed: {r.get('failed', '')} | | | | | |")
             else:
-                L.append(f"| {r['backend']} | {r['tol']:g} | {r['error']:.2e} | {r['estimate']:.2e} | "
+                L.append(f"| {r['backend']} | {r['tol']:g} | {r['error']:.2e}{'' if r['resolved'] else ' *'} | {r['estimate']:.2e} | "
                          f"{r['time_s']:.4f} | {r['setup_s']:.4f} | {r['solve_s']:.4f} | {r['resolution']} |")
         L.append("")
     L += ["## 4. Stiff and extreme cases (fd, tol 1e-6)", "",

@@ -192,12 +192,22 @@ def solve_nonlinear(scene, make_system, guess_for, warm=None, **newton_opts):
 
 class FDBackend(Backend):
     name = "fd"
-    serves = frozenset({("finite", "steady"), ("small", "steady")})
+    serves = frozenset({("finite", "steady"), ("small", "steady"), ("small", "dynamic")})
     orders = {"max": 2.0, "L2": 2.0}
     default_n = 400
+    dynamic_n = 200
     tol_n = 32
 
-    def _solve(self, scene, n, level=0, guess=None, graded=True, **newton_opts):
+    def _solve_tol(self, scene, tol, **options):
+        if scene.regime == "dynamic":       # --tol is the time integrator's rtol
+            from .fd_dynamic import solve_dynamic
+            return solve_dynamic(scene, self.dynamic_n, rtol=tol)
+        return super()._solve_tol(scene, tol, **options)
+
+    def _solve(self, scene, n, level=0, guess=None, graded=True, rtol=1e-8, **newton_opts):
+        if scene.regime == "dynamic":
+            from .fd_dynamic import solve_dynamic
+            return solve_dynamic(scene, n * 2 ** level, rtol=rtol)
         t0 = time.perf_counter()
         R = layer_grid(scene, n, level, graded=graded)
         make = lambda sc: FDSystem(sc, R)

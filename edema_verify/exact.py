@@ -182,3 +182,63 @@ class ExactSmallStrain:
 
 def exact_small_strain(scene) -> ExactSmallStrain:
     return ExactSmallStrain(scene)
+
+
+class LaplaceReference:
+    """Exact dynamic small-strain centre values for constant Lp, Γ = ∞ (MODEL.md §3).
+
+    In Laplace space, with κ² = s/M + Lp and I(κ) = 1/3 − (κ cosh κ − sinh κ)/(κ² sinh κ),
+
+        P(s) = Lp Y / (s (κ² − 3 s I / M)),   p̂(0) = P (1 − κ/sinh κ),
+        ê(0) = P (1 − κ/sinh κ − 3 I)/M,      p̂(r) = P (1 − sinh(κr)/(r sinh κ)),
+
+    inverted by Talbot's method (mpmath). Limits: t → ∞ gives the steady closed
+    form; s → ∞ gives e(0, t) = Lp Y t (A.5).
+    """
+
+    def __init__(self, Lp, Y=1.0, lam=0.5, mu=0.25, dps=30):
+        self.Lp, self.Y, self.M, self.dps = Lp, Y, lam + 2 * mu, dps
+
+    def _parts(self, s):
+        import mpmath as mp
+        k = mp.sqrt(s / self.M + self.Lp)
+        coth_term = (k * mp.cosh(k) - mp.sinh(k)) / (k * k * mp.sinh(k))
+        I = mp.mpf(1) / 3 - coth_term
+        P = self.Lp * self.Y / (s * (k * k - 3 * s * I / self.M))
+        return k, I, P
+
+    def _invert(self, F, t):
+        import mpmath as mp
+        with mp.workdps(self.dps):
+            return float(mp.invertlaplace(F, t, method="talbot"))
+
+    def p0(self, t):
+        import mpmath as mp
+
+        def F(s):
+            k, I, P = self._parts(s)
+            return P * (1 - k / mp.sinh(k))
+        return np.array([self._invert(F, float(ti)) for ti in np.atleast_1d(t)])
+
+    def e0(self, t):
+        import mpmath as mp
+
+        def F(s):
+            k, I, P = self._parts(s)
+            return P * (1 - k / mp.sinh(k) - 3 * I) / self.M
+        return np.array([self._invert(F, float(ti)) for ti in np.atleast_1d(t)])
+
+    def p0_steady(self):
+        k = math.sqrt(self.Lp)
+        return self.Y * (1.0 - k / math.sinh(k)) if k < 700 else self.Y
+
+    def t_ss(self, t_hi=None):
+        """First t with p∞(0) − p(0, t) = p∞(0)/e (Brent's method)."""
+        from scipy.optimize import brentq
+        pinf = self.p0_steady()
+        h = lambda t: (pinf - self.p0(t)[0]) - pinf / math.e
+        hi = t_hi or 10.0 / max(self.Lp, 1.0)
+        lo = hi * 1e-6
+        while h(hi) > 0:
+            hi *= 2
+        return float(brentq(h, lo, hi, xtol=1e-15, rtol=1e-10))

@@ -78,6 +78,22 @@ def _fig3_task(gamma, kinematics):
             "periphery": sol.periphery(), "p0": float(F["p"][0]), "p1": float(F["p"][-1])}
 
 
+def _dyn_task(Lp, n):
+    """fd method of lines and the Laplace reference for one constant Lp̄ (Γ̄ = ∞)."""
+    from .api import solve
+    from .exact import LaplaceReference
+    t_end = min(5.0, 50.0 / Lp)
+    sol = solve(named_scene("fig5", Lp=Lp, t_end=t_end), "fd", n=n)
+    ref = LaplaceReference(Lp)
+    t = np.concatenate([np.logspace(-5, np.log10(t_end), 60)])
+    p0, e0 = sol.centre(t)
+    tc = np.logspace(-4, np.log10(min(1.0, t_end)), 6)
+    return {"Lp": Lp, "t": t.tolist(), "e0": e0.tolist(), "p0": p0.tolist(), "t_ss": sol.t_ss(),
+            "t_ss_exact": ref.t_ss(), "t_check": tc.tolist(), "e0_exact": ref.e0(tc).tolist(),
+            "e0_check": sol.centre(tc)[1].tolist(), "steps": sol.diagnostics["steps"],
+            "early_exact": (ref.e0(np.array([1e-7, 1e-6, 1e-5])) / (Lp * np.array([1e-7, 1e-6, 1e-5]))).tolist()}
+
+
 def _fig4_task(gamma):
     from .api import solve
     sol = solve(named_scene("fig3", gamma=gamma), "fd", tol=1e-6)
@@ -219,6 +235,54 @@ def _fig7(fin, small, path):
     plt.close(fig)
 
 
+def _fig5(rows, path):
+    plt = _plt()
+    fig, (ax, axi) = plt.subplots(1, 2, figsize=(12, 4.5))
+    styles = {0.01: "-", 1.0: "--", 100.0: "-."}
+    for r in rows:
+        t, e = np.asarray(r["t"]), np.asarray(r["e0"]) / r["Lp"]
+        ax.plot(t, e, "k" + styles.get(r["Lp"], ":"), label=rf"$\bar L_p={r['Lp']:g}$ (fd)")
+        ax.plot(r["t_check"], np.asarray(r["e0_exact"]) / r["Lp"], "ro", ms=4)
+        axi.loglog(t, e, "k" + styles.get(r["Lp"], ":"))
+    tt = np.logspace(-5, 0, 50)
+    ax.plot(tt, tt, color="0.6", lw=1, label=r"$\bar Y t$")
+    axi.loglog(tt, tt, color="0.6", lw=1)
+    ax.plot([], [], "ro", ms=4, label="Laplace-space exact")
+    ax.set_xlim(0, 1.0)
+    ax.set_ylim(0, 0.2)
+    ax.set_xlabel(r"$\bar t$")
+    ax.set_ylabel(r"$\nabla\cdot\mathbf{u}(0,t)/\bar L_p$")
+    ax.legend(fontsize=8)
+    axi.set_xlabel(r"$\bar t$")
+    axi.set_title(r"early times: $e = \bar L_p \bar Y t$ (A.5)")
+    fig.suptitle("Fig 5: strain at the centre over $\\bar L_p$ ($\\bar\\Gamma=\\infty$)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _fig6(rows, fits, path):
+    plt = _plt()
+    L = np.array([r["Lp"] for r in rows])
+    fig, ax = plt.subplots(figsize=(7, 5))
+    ax.loglog(L, [r["t_ss"] for r in rows], "kx", ms=8, label="fd method of lines")
+    ax.loglog(L, [r["t_ss_exact"] for r in rows], "o", mfc="none", color="r", label="Laplace-space exact")
+    big = L[L >= 10]
+    ax.loglog(big, 1.25 / big, "b--", label=r"paper's fit $1.25/\bar L_p$")
+    for key, lab in (("low", "fit $\\bar L_p\\leq 0.1$"), ("high", "fit $\\bar L_p\\geq 100$")):
+        f = fits[key]
+        x = np.array(f["range"])
+        ax.loglog(x, f["C"] * x ** f["slope"], "g:", label=f"{lab}: slope {f['slope']:.2f}")
+    ax.set_xlabel(r"$\bar L_p$")
+    ax.set_ylabel(r"$t_{ss}$")
+    ax.set_title("Fig 6: time to reach within 1/e of the steady centre pressure")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _wp_plot(rows, path, title):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 5))
@@ -255,7 +319,7 @@ def _conv_plot(st, path):
 
 
 # ---- claims -----------------------------------------------------------------
-def _claims(fig3_fin, fig3_small, fig4_rows, lp_rows, g_rows, stiff_rows):
+def _claims(fig3_fin, fig3_small, fig4_rows, lp_rows, g_rows, stiff_rows, dyn5, dyn6, fits):
     C = []
 
     def add(num, words, measured, verdict, evidence):
@@ -308,10 +372,28 @@ def _claims(fig3_fin, fig3_small, fig4_rows, lp_rows, g_rows, stiff_rows):
         "p(0)/Ȳ = " + ", ".join(f"{p:.4f}" for p in p0) + " for Γ̄ = " + ", ".join(f"{d['gamma']:g}" for d in fin),
         "holds" if min(p0) > 0.9 else ("holds only in part" if max(p0) > 0.9 else "does not hold"),
         "fig3.png (the damaged core R < 0.2 with Lp̄ = 10 has √Lp̄·0.2 ≈ 0.63, too small for p to reach Ȳ)")
-    add("5", "Early times: e = Lp̄ Ȳ t (A.5)", "not evaluated: the dynamic scene (issue 5) is not implemented yet",
-        "not evaluated", "-")
-    add("6", "t_ss constant for Lp̄ ≪ 1, t_ss ≈ 1.25/Lp̄ for Lp̄ ≫ 1",
-        "not evaluated: the dynamic scene (issue 5) is not implemented yet", "not evaluated", "-")
+    early = []
+    for r in dyn5:
+        t, ratio = np.asarray(r["t"]), np.asarray(r["e0"]) / (r["Lp"] * np.asarray(r["t"]))
+        below = t[ratio < 0.9]
+        early.append((r["Lp"], r["early_exact"], float(below[0]) if below.size else float("nan")))
+    add("5", "Early times: e = Lp̄ Ȳ t (A.5)",
+        "; ".join(f"Lp̄={L:g}: exact e(0,t)/(Lp̄Ȳt) = {q[0]:.4f}, {q[1]:.4f}, {q[2]:.4f} at t = 1e-7, 1e-6, 1e-5; "
+                  f"below 0.9 from t ≈ {tb:.2g}" for L, q, tb in early),
+        "holds" if all(abs(q[0] - 1) < 0.01 for _, q, _ in early) else "does not hold",
+        "fig5.png: the linear regime holds as t → 0 but shrinks as Lp̄ grows (to t ≲ 1e-5 at Lp̄ = 100)")
+    lo, hi = fits["low"], fits["high"]
+    tl = [r["t_ss"] * r["Lp"] for r in dyn6 if r["Lp"] >= 100]
+    agree = max(abs(r["t_ss"] - r["t_ss_exact"]) / r["t_ss_exact"] for r in dyn6)
+    const_ok = abs(lo["slope"]) < 0.05
+    scal_ok = abs(hi["slope"] + 1) < 0.2 and all(abs(x - 1.25) < 0.25 for x in tl)
+    add("6", "t_ss is constant for Lp̄ ≪ 1 and t_ss ≈ 1.25/Lp̄ for Lp̄ ≫ 1",
+        f"slope of log t_ss over Lp̄ ≤ 0.1: {lo['slope']:.3f} (t_ss ≈ {dyn6[0]['t_ss']:.4f}); over Lp̄ ≥ 100: "
+        f"{hi['slope']:.2f}, with t_ss·Lp̄ = " + ", ".join(f"{x:.3g}" for x in tl) +
+        f"; fd and the exact reference agree to {agree:.1e}",
+        "holds" if const_ok and scal_ok else ("holds only in part" if const_ok else "does not hold"),
+        "fig6.png: for Lp̄ ≫ 1 the model gives t_ss falling faster than 1/Lp̄ (the confined sphere barely "
+        "dilates, so p equilibrates on a faster scale); the paper's 1.25/Lp̄ fit is not reproduced")
     diffs = []
     for a, b in zip(fig3_fin, fig3_small):
         if a["gamma"] in (0.01, 1.0, 100.0):
@@ -376,6 +458,20 @@ def build_report(out="edema-report", quick=False, executor=None) -> dict:
         fig4_rows = _map(executor, _fig4_task, g4)
         _fig4(fig4_rows, os.path.join(tmp, "fig4.png"))
 
+        _log("dynamics: Fig 5 and Fig 6 (fd method of lines against the Laplace-space reference)")
+        dyn5 = _map(executor, _dyn_task, [0.01, 1.0, 100.0], [200] * 3)
+        lp6 = [float(x) for x in np.logspace(-2, 3, 6 if quick else 11)]
+        dyn6 = _map(executor, _dyn_task, lp6, [800 if x >= 500 else 400 for x in lp6])
+        fits = {}
+        for key, sel in (("low", lambda x: x <= 0.1), ("high", lambda x: x >= 100)):
+            pts = [(r["Lp"], r["t_ss"]) for r in dyn6 if sel(r["Lp"])]
+            x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+            slope, icpt = np.polyfit(x, y, 1)
+            fits[key] = {"slope": float(slope), "C": float(np.exp(icpt)),
+                         "range": [float(np.exp(x.min())), float(np.exp(x.max()))]}
+        _fig5(dyn5, os.path.join(tmp, "fig5.png"))
+        _fig6(dyn6, fits, os.path.join(tmp, "fig6.png"))
+
         _log("claims sweeps")
         lp_rows = _map(executor, _claims_task, ["lp"] * 6, [1e-4, 1e-3, 1e-2, 1e2, 1e3, 1e4])
         g_rows = _map(executor, _claims_task, ["gamma"] * 5, [1.0, 1e2, 1e4, 1e6, 1e8])
@@ -415,7 +511,7 @@ def build_report(out="edema-report", quick=False, executor=None) -> dict:
                 studies.append(st)
                 _conv_plot(st, os.path.join(tmp, f"conv_{be}_{cname}.png"))
 
-        claims = _claims(fig3_fin, fig3_small, fig4_rows, lp_rows, g_rows, stiff_rows)
+        claims = _claims(fig3_fin, fig3_small, fig4_rows, lp_rows, g_rows, stiff_rows, dyn5, dyn6, fits)
         env = _environment()
         wall = time.perf_counter() - t_start
         data = {"fig3": fig3_fin, "fig3_small": fig3_small, "fig4": fig4_rows, "claims_sweeps":
@@ -459,7 +555,9 @@ def _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick):
     L = ["# edema-verify report", "",
          f"{'Quick' if quick else 'Full'} run, {wall:.1f} s wall time.", "",
          "## 1. Paper figures", "", "![Fig 3](fig3.png)", "", "![Fig 4](fig4.png)", "", "![Fig 7](fig7.png)", "",
-         "Fig 5 and Fig 6 (dynamics) are not produced: the dynamic scene is not implemented in this version.", "",
+         "![Fig 5](fig5.png)", "", "![Fig 6](fig6.png)", "",
+         "Dynamics: fd method of lines (scipy BDF on the index-reduced DAE, consistent uniform initial "
+         "pressure, see `backends/fd_dynamic.py`) against the Laplace-space exact solution (Talbot inversion).", "",
          "## 2. Cross-backend comparison (each backend at its finest tolerance)", "",
          "| scene | a | b | max rel. diff p | max rel. diff u |", "|---|---|---|---|---|"]
     L += [f"| {c['scene']} | {c['a']} | {c['b']} | {c['rel_diff_p']:.2e} | {c['rel_diff_u']:.2e} |" for c in comparison]

@@ -2,13 +2,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from typing import Callable, Optional
 
 import numpy as np
 
 from . import physics
 
-__all__ = ["Solution", "LayerSpline", "layer_index"]
+__all__ = ["Solution", "DynamicSolution", "LayerSpline", "layer_index"]
 
 
 def layer_index(scene, R):
@@ -102,3 +103,99 @@ class Solution:
         """Fig 4 maxima over the periphery R_damage < R ≤ 1 (whole domain without damage)."""
         lo = self.scene.edges[0] if self.scene.edges else 0.0
         return physics.periphery_maxima(self.fields, lo, 1.0)
+
+
+@dataclass
+class DynamicSolution:
+    """A verified method-of-lines solution of a dynamic scene (cell-centred p).
+
+    ``eval(R, t)`` and ``fields(R, t)`` return arrays of shape (len(t), len(R)); p is
+    interpolated linearly between cell centres (even in r at the centre, the
+    boundary value at r = 1), u from the exact face values."""
+    scene: object
+    backend: str
+    system: object
+    ode: object
+    steady: np.ndarray
+    resolution: dict = field(default_factory=dict)
+    setup_time: float = 0.0
+    solve_time: float = 0.0
+    diagnostics: dict = field(default_factory=dict)
+    converged: bool = True
+    message: str = "BDF converged"
+    error_estimate: Optional[dict] = None
+
+    @property
+    def iterations(self):
+        return self.diagnostics.get("steps", 0)
+
+    @property
+    def residual(self):
+        return self.diagnostics.get("constraint_drift", float("nan"))
+
+    @property
+    def wall_time(self):
+        return self.setup_time + self.solve_time
+
+    @property
+    def R(self):
+        return self.system.r
+
+    def default_times(self):
+        return np.linspace(0.0, self.scene.t_end, 11)
+
+    def cells(self, t):
+        return np.atleast_2d(self.ode.sol(np.atleast_1d(np.asarray(t, dtype=float)))).T   # (nt, N)
+
+    def _knots(self, P):
+        sy, rc = self.system, self.system.rc
+        b = (P[:, 1] - P[:, 0]) / (rc[1] ** 2 - rc[0] ** 2)
+        p_centre = P[:, 0] - b * rc[0] ** 2
+        G = self.scene.gamma
+        pb = np.zeros(P.shape[0]) if math.isinf(G) else P[:, -1] / (1.0 + G * (1.0 - rc[-1]))
+        return np.concatenate([[0.0], rc, [1.0]]), np.column_stack([p_centre, P, pb])
+
+    def eval(self, R, t) -> dict:
+        R = np.atleast_1d(np.asarray(R, dtype=float))
+        P = self.cells(t)
+        sy = self.system
+        xk, pk = self._knots(P)
+        p = np.array([np.interp(R, xk, row) for row in pk])
+        dp = np.array([np.interp(R, 0.5 * (xk[1:] + xk[:-1]), np.diff(row) / np.diff(xk)) for row in pk])
+        c = sy.c(P.T)
+        e_cells = (P + c[:, None]) / sy.M
+        r = sy.r
+        flux = np.concatenate([np.zeros((P.shape[0], 1)), np.cumsum(sy.V * e_cells, axis=1)], axis=1)
+        safe = np.where(r > 0, r, 1.0)
+        u_faces = np.where(r > 0, flux / safe ** 2, 0.0)
+        u_faces[:, -1] = 0.0
+        u = np.array([np.interp(R, r, row) for row in u_faces])
+        e = (p + c[:, None]) / sy.M
+        Rs = np.where(R > 0, R, 1.0)
+        du = np.where(R > 0, e - 2.0 * u / Rs, e / 3.0)
+        return {"u": u, "du": du, "p": p, "dp": dp, "e": e}
+
+    def fields(self, R, t) -> dict:
+        R = np.atleast_1d(np.asarray(R, dtype=float))
+        ev = self.eval(R, t)
+        s = self.scene
+        return physics.derived(R[None, :], ev["u"], ev["du"], ev["p"], s.lam, s.mu, "small")
+
+    def centre(self, t):
+        """(p(0, t), e(0, t))."""
+        ev = self.eval(np.array([0.0]), t)
+        return ev["p"][:, 0], ev["e"][:, 0]
+
+    def t_ss(self) -> float:
+        """First t with |p(0,t) − p∞(0)| = p∞(0)/e, by Brent's method on the dense output."""
+        from scipy.optimize import brentq
+        xk, pk = self._knots(self.steady[None, :])
+        pinf = float(pk[0, 0])
+        h = lambda t: abs(float(self.centre(t)[0][0]) - pinf) - pinf / math.e
+        ts = self.ode.t
+        vals = [h(t) for t in ts]
+        for a, b, va, vb in zip(ts, ts[1:], vals, vals[1:]):
+            if va > 0 >= vb:
+                return float(brentq(h, a, b, xtol=1e-14, rtol=1e-12))
+        from .newton import ConvergenceError
+        raise ConvergenceError(f"t_ss: p(0, t) does not reach the 1/e band of its steady value by t_end = {ts[-1]}")

@@ -57,7 +57,7 @@ def test_bad_input_exit_2_one_line(capsys, argv, word):
 def test_unknown_backend_and_unserved_scene_exit_2(capsys):
     rc, _, err = run(capsys, "solve", "--scene", "fig3", "--backend", "nope")
     assert rc == 2 and "backend" in err
-    rc, _, err = run(capsys, "solve", "--scene", "fig5", "--backend", "fd")
+    rc, _, err = run(capsys, "solve", "--scene", "fig5", "--backend", "collocation")
     assert rc == 2 and "cannot serve" in err
 
 

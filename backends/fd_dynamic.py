@@ -1,0 +1,109 @@
+"""Method of lines for the dynamic small-strain problem (Appendix A) — fd in space.
+
+Cell-centred p_i on cells [r_i, r_{i+1}] (every interface a face), u on faces.
+The momentum balance (A.10) integrates exactly in space: M e − p = c(t), with
+e_i = (r_{i+1}² u_{i+1} − r_i² u_i)/V_i the cell dilation and V_i = ∫ r² dr.
+u(1) = 0 gives Σ V_i e_i = 0, so c = −Σ V_i p_i / Σ V_i: u is eliminated
+exactly. The mass balance (A.11) per cell,
+
+    (V_i/M)(ṗ_i + ċ) = F_{i+1} − F_i + V_i Lp_i (Y − p_i) =: g_i(p),
+
+F_j = r_j² (p_j − p_{j−1})/(r̃_j − r̃_{j−1}), F_0 = 0, F_N = −β p_{N−1} with
+β = Γ/(1 + Γ (1 − r̃_{N−1})) (Γ = ∞: 1/(1 − r̃_{N−1})), is a DAE of index 1: its
+mass matrix has the constants as null space and Σ g_i = 0 (all the fluid that
+enters leaves through r = 1) is the hidden algebraic constraint. We integrate
+the index-reduced ODE ṗ = M g/V + s 1, with s chosen so that d/dt Σ g = 0,
+by scipy's BDF (error-controlled, variable order; the Jacobian is constant,
+tridiagonal plus rank one, passed dense). The discrete system is affine, so the
+constraint is kept to rounding (Σ g is a linear invariant).
+
+Consistent initial values: u(r, 0) = 0 forces e = 0, hence a uniform p(0) = p₀
+with Σ g(p₀ 1) = 0. The zero pressure of the paper's initial condition cannot
+hold; p₀ → 0 as the grid is refined (Γ = ∞), and p relaxes to the boundary
+value in an initial layer at r = 1 of width O(√t). e(0, t) is unaffected at
+leading order (e = Lp Y t at early times).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from edema_verify.grids import layer_grid
+from edema_verify.newton import ConvergenceError
+from edema_verify.solution import DynamicSolution
+
+__all__ = ["solve_dynamic"]
+
+
+class MOLSystem:
+    def __init__(self, scene, faces):
+        s = self.scene = scene
+        r = self.r = np.asarray(faces, dtype=float)
+        self.N = N = r.size - 1
+        self.V = (r[1:] ** 3 - r[:-1] ** 3) / 3.0
+        self.rc = 0.5 * (r[1:] + r[:-1])
+        self.Lp = s.lp_at(self.rc)
+        G = s.gamma
+        hb = 1.0 - self.rc[-1]
+        self.beta = 1.0 / hb if math.isinf(G) else G / (1.0 + G * hb)
+        self.coef = r[1:-1] ** 2 / np.diff(self.rc)
+        self.M = s.M
+        gC = -self.V * self.Lp                            # ∇(Σ g): the constraint's gradient
+        gC[-1] -= self.beta
+        self.gradC = gC
+        # affine right-hand side ṗ = L p + b, built column by column
+        self.b = self._rhs(np.zeros(N))
+        self.L = np.column_stack([self._rhs(col) - self.b for col in np.eye(N)])
+
+    def g(self, p):
+        F = np.zeros(self.N + 1)
+        F[1:-1] = self.coef * np.diff(p)
+        F[-1] = -self.beta * p[-1]
+        return np.diff(F) + self.V * self.Lp * (self.scene.Y - p)
+
+    def _rhs(self, p):
+        w = self.M * self.g(p) / self.V
+        return w - (self.gradC @ w) / self.gradC.sum()
+
+    def rhs(self, t, p):
+        return self.L @ p + self.b
+
+    def consistent_start(self):
+        """Uniform p₀ with Σ g(p₀) = 0 (u = 0, so e = 0 and p is uniform)."""
+        one = np.ones(self.N)
+        s0 = self.g(np.zeros(self.N)).sum()
+        s1 = self.g(one).sum() - s0
+        return -s0 / s1 * one
+
+    def c(self, p):
+        return -np.tensordot(self.V, p, axes=(0, 0)) / self.V.sum()
+
+    def steady(self):
+        """The discrete steady state: g(p) = 0 (a linear solve)."""
+        A = np.column_stack([self.g(col) - self.g(np.zeros(self.N)) for col in np.eye(self.N)])
+        return np.linalg.solve(A, -self.g(np.zeros(self.N)))
+
+
+def solve_dynamic(scene, n, rtol=1e-8, atol=None):
+    from scipy.integrate import solve_ivp
+    t0 = time.perf_counter()
+    faces = layer_grid(scene, n, graded=True)
+    sysm = MOLSystem(scene, faces)
+    p0 = sysm.consistent_start()
+    atol = 1e-3 * rtol * max(abs(scene.Y), 1e-300) if atol is None else atol
+    t1 = time.perf_counter()
+    res = solve_ivp(sysm.rhs, (0.0, scene.t_end), p0, method="BDF", jac=sysm.L, rtol=rtol, atol=atol,
+                    dense_output=True)
+    t2 = time.perf_counter()
+    if not res.success:
+        raise ConvergenceError(f"fd (method of lines): BDF failed: {res.message}")
+    drift = float(np.max(np.abs([sysm.g(res.y[:, k]).sum() for k in range(res.t.size)])))
+    return DynamicSolution(scene=scene, backend="fd", system=sysm, ode=res, steady=sysm.steady(),
+                           resolution={"cells": sysm.N, "n": n, "rtol": rtol, "atol": atol},
+                           setup_time=t1 - t0, solve_time=t2 - t1,
+                           diagnostics={"nfev": int(res.nfev), "njev": int(res.njev), "nlu": int(res.nlu),
+                                        "steps": int(res.t.size - 1), "constraint_drift": drift,
+                                        "initial_values": f"consistent uniform p0 = {p0[0]:.6g} (u = 0)",
+                                        "integrator": "scipy BDF on the index-reduced ODE"})

@@ -57,26 +57,21 @@ def solution_record(sol, scene_name, backend, at=None, times=None, wall=None) ->
     rec = {"scene": scene_name, "backend": backend, "params": sol.scene.params(),
            "converged": bool(sol.converged), "wall_time_s": wall if wall is not None else sol.wall_time,
            "diagnostics": diag}
+    R = np.asarray(at if at is not None else np.sort(sol.R), dtype=float)
+    if np.any(R < 0) or np.any(R > 1):
+        raise ValidationError("--at points must lie in [0, 1]")
+    keys = ("p", "f", "u", "J", "strain_r", "strain_t", "compressive_stress_r", "compressive_stress_t")
     if sol.scene.regime == "dynamic":
-        R = np.asarray(at if at is not None else sol.R, dtype=float)
-        if np.any(R < 0) or np.any(R > 1):
-            raise ValidationError("--at points must lie in [0, 1]")
         t = np.asarray(times if times is not None else sol.default_times(), dtype=float)
         if np.any(t < 0) or np.any(t > sol.scene.t_end):
             raise ValidationError(f"--times must lie in [0, t_end = {sol.scene.t_end}]")
         fields = sol.fields(R, t)
-        keys = ("p", "f", "u", "J", "strain_r", "strain_t", "compressive_stress_r", "compressive_stress_t")
         rec["t"] = t.tolist()
-        rec["at"] = {"R": R.tolist(), **{k: np.asarray(fields[k]).tolist() for k in keys}}
         rec["t_ss"] = sol.t_ss()
     else:
-        R = np.asarray(at if at is not None else np.sort(sol.R), dtype=float)
-        if np.any(R < 0) or np.any(R > 1):
-            raise ValidationError("--at points must lie in [0, 1]")
-        f = sol.fields(R)
-        keys = ("p", "f", "u", "J", "strain_r", "strain_t", "compressive_stress_r", "compressive_stress_t")
-        rec["at"] = {"R": R.tolist(), **{k: np.asarray(f[k]).tolist() for k in keys}}
+        fields = sol.fields(R)
         rec["periphery"] = sol.periphery()
+    rec["at"] = {"R": R.tolist(), **{k: np.asarray(fields[k]).tolist() for k in keys}}
     return jsonable(rec)
 
 

@@ -17,6 +17,7 @@ for Lp = 1e6 and nothing cancels for Lp → 0:
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
@@ -184,6 +185,9 @@ def exact_small_strain(scene) -> ExactSmallStrain:
     return ExactSmallStrain(scene)
 
 
+_MPMATH_LOCK = threading.Lock()
+
+
 class LaplaceReference:
     """Exact dynamic small-strain centre values for constant Lp, Γ = ∞ (MODEL.md §3).
 
@@ -209,7 +213,7 @@ class LaplaceReference:
 
     def _invert(self, F, t):
         import mpmath as mp
-        with mp.workdps(self.dps):
+        with _MPMATH_LOCK, mp.workdps(self.dps):   # mpmath's precision is global state
             return float(mp.invertlaplace(F, t, method="talbot"))
 
     def p0(self, t):

@@ -2,8 +2,8 @@
 
 Every interface R_d is a node. Inside a layer of width w with k = √Lp large,
 p has boundary layers of width δ = 1/k at the layer ends; there points are
-clustered by a sinh map whose end spacing is ``min(1, 4δ/w)`` times the
-uniform one. Grids at level ℓ use 2^ℓ times the base cells per layer with the
+clustered by a sinh map (one end) or a tanh map (both ends) whose end
+spacing is ``min(1, 4δ/w)`` times the uniform one. Grids at level ℓ use 2^ℓ times the base cells per layer with the
 same map, so successive levels are nested (Richardson estimates use that).
 """
 from __future__ import annotations
@@ -19,7 +19,7 @@ def _beta(rho: float, both: bool) -> float:
     """Stretching β with end-derivative ratio rho of the sinh map (β = 0: uniform)."""
     if rho >= 1.0:
         return 0.0
-    g = (lambda b: (b / 2) / math.sinh(b / 2)) if both else (lambda b: b / math.sinh(b))
+    g = lambda b: b / math.sinh(b)          # end-spacing ratio of both maps below
     lo, hi = 1e-9, 200.0
     for _ in range(200):
         mid = 0.5 * (lo + hi)
@@ -30,8 +30,8 @@ def _beta(rho: float, both: bool) -> float:
 def _map(s, beta, left: bool, right: bool):
     if beta == 0.0 or not (left or right):
         return s
-    if left and right:
-        return 0.5 + np.sinh(beta * (s - 0.5)) / (2.0 * math.sinh(beta / 2.0))
+    if left and right:      # tanh: clustered at both ends (x′ at the ends = β/sinh β)
+        return 0.5 + np.tanh(beta * (s - 0.5)) / (2.0 * math.tanh(beta / 2.0))
     if right:
         return 1.0 - np.sinh(beta * (1.0 - s)) / math.sinh(beta)
     return np.sinh(beta * s) / math.sinh(beta)

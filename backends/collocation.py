@@ -128,10 +128,7 @@ class _Problem:
         ex = ExactSmallStrain(self.s.replace(kinematics="small"))
         for i, (a, c, Lp) in enumerate(self.L):
             R = a + (c - a) * x
-            e = ex.eval(R)
-            _, et = physics.strains(R, e["u"], e["du"])
-            Srr, _ = physics.stresses(e["du"], et, self.s.lam, self.s.mu, "small")
-            Y[4 * i:4 * i + 4] = [et, Srr, e["p"], e["dp"]]
+            Y[4 * i:4 * i + 4] = _to_state(ex.eval(R), R, self.s, "small")
         return Y
 
     def collocation_defect(self, sol):
@@ -304,10 +301,14 @@ class CollocationBackend(Backend):
                                f"with solve_bvp tol {bvp_tol:.1e})")
 
 
+def _to_state(e, R, scene, kinematics):
+    """[et, S_RR, p, z] from a dict of u, du, p, dp at R."""
+    _, et = physics.strains(R, e["u"], e["du"])
+    Srr, _ = physics.stresses(e["du"], et, scene.lam, scene.mu, kinematics)
+    m, _, _ = physics.fluid_coefficients(e["du"], et, kinematics)
+    return np.array([et, Srr, e["p"], m * e["dp"]])
+
+
 def _state(sol, scene, R):
     """[et, σ, p, z] of a Solution at R (for warm starts)."""
-    e = sol.eval(R)
-    _, et = physics.strains(R, e["u"], e["du"])
-    Srr, _ = physics.stresses(e["du"], et, scene.lam, scene.mu, scene.kinematics)
-    m, _, _ = physics.fluid_coefficients(e["du"], et, scene.kinematics)
-    return np.array([et, Srr, e["p"], m * e["dp"]])
+    return _to_state(sol.eval(R), R, scene, scene.kinematics)

@@ -28,7 +28,7 @@ import scipy.sparse as sp
 
 from edema_verify import physics
 from edema_verify.grids import layer_grid
-from edema_verify.newton import ConvergenceError, complex_step_jacobian, continuation, newton
+from edema_verify.newton import complex_step_jacobian, solve_nonlinear
 from edema_verify.solution import LayerSpline, Solution
 
 from .base import Backend
@@ -146,48 +146,6 @@ class FDSystem:
         x = np.empty(2 * (self.N + 1))
         x[0::2], x[1::2] = u, p
         return x
-
-
-def solve_nonlinear(scene, make_system, guess_for, warm=None, **newton_opts):
-    """Newton from the small-strain twin's solution, then load continuation on failure.
-
-    ``make_system(scene)`` returns an object with residual/jacobian/admissible;
-    ``guess_for(system)`` a starting vector; ``warm`` an optional better start
-    (e.g. a coarser solution) tried first. Returns ``(system, NewtonResult, info)``.
-    Shared by fd and fem.
-    """
-    sysm = make_system(scene)
-    F0 = sysm.residual(np.zeros_like(guess_for(sysm)))
-    x0 = guess_for(sysm)
-    info = {"continuation": None}
-    if warm is not None:
-        try:
-            res = newton(sysm.residual, sysm.jacobian, warm, admissible=sysm.admissible, F0=F0, **newton_opts)
-            info["warm_start"] = True
-            return sysm, res, info
-        except ConvergenceError:
-            pass
-    if scene.kinematics == "small":
-        res = newton(sysm.residual, sysm.jacobian, x0, F0=F0, **newton_opts)
-        return sysm, res, info
-    lin = make_system(scene.replace(kinematics="small"))
-    try:
-        x_lin = newton(lin.residual, lin.jacobian, x0, F0=F0, **newton_opts).x
-    except ConvergenceError:
-        x_lin = x0
-    try:
-        res = newton(sysm.residual, sysm.jacobian, x_lin, admissible=sysm.admissible, F0=F0, **newton_opts)
-        return sysm, res, info
-    except ConvergenceError as first:
-        def at(theta, guess):
-            st = sysm if theta == 1.0 else make_system(scene.loaded(theta))
-            return newton(st.residual, st.jacobian, guess, admissible=st.admissible, F0=F0, **newton_opts)
-        try:
-            res, thetas = continuation(at, x_lin)
-        except ConvergenceError as exc:
-            raise ConvergenceError(f"direct Newton failed ({first}); {exc}") from None
-        info["continuation"] = thetas
-        return sysm, res, info
 
 
 class FDBackend(Backend):

@@ -31,7 +31,7 @@ from edema_verify.grids import layer_grid
 from edema_verify.solution import Solution
 
 from .base import Backend
-from .fd import solve_nonlinear
+from edema_verify.newton import solve_nonlinear
 
 __all__ = ["FEMBackend", "FEMSystem"]
 

@@ -16,7 +16,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["newton", "NewtonResult", "ConvergenceError", "complex_step_jacobian"]
+__all__ = ["newton", "NewtonResult", "ConvergenceError", "complex_step_jacobian", "continuation",
+           "solve_nonlinear"]
 
 
 class ConvergenceError(RuntimeError):
@@ -124,3 +125,45 @@ def continuation(solve_at, x_start, *, first=0.5, min_step=1.0 / 512, max_steps=
             return res, thetas
         step = min(1.5 * step, 1.0)
     raise ConvergenceError(f"continuation did not reach full load in {max_steps} steps (at {theta:.4g})")
+
+
+def solve_nonlinear(scene, make_system, guess_for, warm=None, **newton_opts):
+    """Newton from the small-strain twin's solution, then load continuation on failure.
+
+    ``make_system(scene)`` returns an object with residual/jacobian/admissible;
+    ``guess_for(system)`` a starting vector; ``warm`` an optional better start
+    (e.g. a coarser solution) tried first. Returns ``(system, NewtonResult, info)``.
+    Shared by fd and fem.
+    """
+    sysm = make_system(scene)
+    F0 = sysm.residual(np.zeros_like(guess_for(sysm)))
+    x0 = guess_for(sysm)
+    info = {"continuation": None}
+    if warm is not None:
+        try:
+            res = newton(sysm.residual, sysm.jacobian, warm, admissible=sysm.admissible, F0=F0, **newton_opts)
+            info["warm_start"] = True
+            return sysm, res, info
+        except ConvergenceError:
+            pass
+    if scene.kinematics == "small":
+        res = newton(sysm.residual, sysm.jacobian, x0, F0=F0, **newton_opts)
+        return sysm, res, info
+    lin = make_system(scene.replace(kinematics="small"))
+    try:
+        x_lin = newton(lin.residual, lin.jacobian, x0, F0=F0, **newton_opts).x
+    except ConvergenceError:
+        x_lin = x0
+    try:
+        res = newton(sysm.residual, sysm.jacobian, x_lin, admissible=sysm.admissible, F0=F0, **newton_opts)
+        return sysm, res, info
+    except ConvergenceError as first:
+        def at(theta, guess):
+            st = sysm if theta == 1.0 else make_system(scene.loaded(theta))
+            return newton(st.residual, st.jacobian, guess, admissible=st.admissible, F0=F0, **newton_opts)
+        try:
+            res, thetas = continuation(at, x_lin)
+        except ConvergenceError as exc:
+            raise ConvergenceError(f"direct Newton failed ({first}); {exc}") from None
+        info["continuation"] = thetas
+        return sysm, res, info

@@ -13,6 +13,7 @@ BACKENDS = {
     "collocation": "edema_verify.backends.collocation:CollocationBackend",
     "fem": "edema_verify.backends.fem:FEMBackend",
     "fem-p1": "edema_verify.backends.fem:FEMBackend",
+    "spectral": "edema_verify.backends.spectral:SpectralBackend",
 }
 #: constructor arguments of registry entries that share a class
 CONFIG = {"fem": {"degree": 2}, "fem-p1": {"degree": 1}}

@@ -1,4 +1,4 @@
-"""One damped Newton method for sparse systems F(x) = 0, shared by fd and fem.
+"""One damped Newton method for F(x) = 0 (sparse or dense Jacobian), shared by fd, fem and spectral.
 
 Damping uses the affine-invariant natural monotonicity test (Deuflhard): a
 step λ is accepted when the simplified Newton correction at x + λ dx, computed
@@ -47,16 +47,13 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
     for it in range(1, maxiter + 1):
         if not np.all(np.isfinite(Fx)):
             raise ConvergenceError(f"Newton: residual is not finite at iteration {it}")
-        A = sp.csc_matrix(jac(x))
-        try:
-            lu = spla.splu(A)
-        except RuntimeError as exc:
-            raise ConvergenceError(f"Newton: singular Jacobian at iteration {it} ({exc})") from None
+        A = jac(x)
+        lu = _factor(A, it)
         dx = -lu.solve(Fx)
         ndx = float(np.max(np.abs(dx)))
         if not np.isfinite(ndx):
             raise ConvergenceError(f"Newton: non-finite step at iteration {it}")
-        scale = float(abs(A).sum(axis=1).max()) * float(np.max(np.abs(x)) if x.size else 0.0) + load
+        scale = float(np.max(abs(A).sum(axis=1))) * float(np.max(np.abs(x)) if x.size else 0.0) + load
         berr = float(np.max(np.abs(Fx))) / scale if scale > 0 else float(np.max(np.abs(Fx)))
         step = ndx / (1.0 + float(np.max(np.abs(x))))
         history.append((berr, step))
@@ -80,6 +77,28 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
         x, Fx = xn, Fn
     raise ConvergenceError(f"Newton: no convergence in {maxiter} iterations; "
                            f"last backward error {history[-1][0]:.3e}, step {history[-1][1]:.3e}")
+
+
+class _Dense:
+    def __init__(self, A):
+        import scipy.linalg as sla
+        self._f = sla.lu_factor(A, check_finite=True)
+        if np.min(np.abs(np.diag(self._f[0]))) == 0.0:
+            raise np.linalg.LinAlgError("exactly singular")
+        self._s = sla.lu_solve
+
+    def solve(self, b):
+        return self._s(self._f, b)
+
+
+def _factor(A, it):
+    """LU factors: sparse SuperLU, or LAPACK for a dense ndarray (spectral)."""
+    try:
+        if isinstance(A, np.ndarray):
+            return _Dense(A)
+        return spla.splu(sp.csc_matrix(A))
+    except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
+        raise ConvergenceError(f"Newton: singular Jacobian at iteration {it} ({exc})") from None
 
 
 def complex_step_jacobian(F, x, pattern, groups):

@@ -31,7 +31,8 @@ __all__ = ["build_report"]
 
 GAMMAS_FIG3 = [0.01, 0.1, 1.0, 10.0, 100.0]
 BACKEND_TOLS = {"fd": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8], "fem": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9],
-                "fem-p1": [1e-4, 1e-5, 1e-6, 1e-7], "collocation": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]}
+                "fem-p1": [1e-4, 1e-5, 1e-6, 1e-7], "collocation": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9],
+                "spectral": [1e-4, 1e-6, 1e-8, 1e-10, 1e-12]}
 R_PLOT = np.linspace(0.0, 1.0, 801)
 
 
@@ -40,24 +41,30 @@ def _log(msg):
 
 
 def _reference(scene):
-    """Reference: collocation at tol 1e-10, confirmed by an independent backend — fem P2
-    on 2560 and 5120 elements, Richardson-extrapolated (order 3) — and, in small
-    strain, by the exact solution. ``agreement`` bounds the reference's error; points
-    with an error below 100× that are not resolved by it and are not plotted."""
+    """Reference: spectral at tol 1e-13 (the accuracy anchor), confirmed by two
+    independent backends — collocation at tol 1e-10 and fem P2 on 2560/5120
+    elements, Richardson-extrapolated (order 3) — and, in small strain, by the
+    exact solution. ``agreement`` (the closest independent answer, the exact one
+    when it exists) bounds the reference's error; plotted points with an error
+    below 100× that are marked as not resolved by it."""
     from .api import solve
     from .exact import ExactSmallStrain
-    ref = solve(scene, "collocation", tol=1e-10)
+    ref = solve(scene, "spectral", tol=1e-13)
     probe = np.linspace(0, 1, 4001)
+    a = ref.eval(probe)
     c, f = solve(scene, "fem", n=2560).eval(probe), solve(scene, "fem", n=5120).eval(probe)
     ext = {k: (8 * f[k] - c[k]) / 7 for k in ("p", "u")}
-    a = ref.eval(probe)
-    info = {"reference": "collocation tol=1e-10",
-            "confirmed_by": "fem P2 on 2560/5120 elements, Richardson-extrapolated",
-            "agreement": max(_rel_pu(a, {**ext, "p": ext["p"]}).values())}
+    col = solve(scene, "collocation", tol=1e-10).eval(probe)
+    info = {"reference": f"spectral tol=1e-13 ({ref.resolution['points_per_piece']} points on "
+                         f"{ref.resolution['pieces']} pieces, estimate {ref.error_estimate['relative']:.1e})",
+            "confirmed_by": "collocation tol=1e-10; fem P2 on 2560/5120 elements, Richardson-extrapolated",
+            "agreement_collocation": max(_rel_pu(a, col).values()),
+            "agreement_fem": max(_rel_pu(a, ext).values())}
+    info["agreement"] = min(info["agreement_collocation"], info["agreement_fem"])
     if scene.kinematics == "small":
         e = ExactSmallStrain(scene).eval(probe)
         info["exact_error"] = max(_rel_pu(a, e).values())
-        info["agreement"] = max(info["agreement"], info["exact_error"])
+        info["agreement"] = info["exact_error"]
     return ref, info
 
 
@@ -305,10 +312,16 @@ def _wp_plot(rows, path, title):
 def _conv_plot(st, path):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4.5))
+    expo = st.kind == "exponential"
     for (fld, norm), errs in st.errors.items():
-        ax.loglog(st.h, errs, "o-", label=f"{fld} {norm}: {st.orders[(fld, norm)]:.2f} (expect {st.expected[norm]:g})"
-                  if st.orders[(fld, norm)] is not None else f"{fld} {norm}")
-    ax.set_xlabel("h (base cells / interval per unit length)")
+        o = st.orders[(fld, norm)]
+        if expo:
+            ax.semilogy([1.0 / h for h in st.h], errs, "o-",
+                        label=f"{fld} {norm}: {o:.2f} decades/point" if o is not None else f"{fld} {norm}")
+        else:
+            ax.loglog(st.h, errs, "o-", label=f"{fld} {norm}: {o:.2f} (expect {st.expected[norm]:g})"
+                      if o is not None else f"{fld} {norm}")
+    ax.set_xlabel("N (Chebyshev points per piece)" if expo else "h (base cells / interval per unit length)")
     ax.set_ylabel("error")
     ax.set_title(f"{st.backend} on {st.case}")
     ax.grid(True, which="both", alpha=0.3)

@@ -9,6 +9,11 @@ differs from the last pairwise rate by more than 0.2 (pre-asymptotic, in the
 spirit of Celik et al. 2008's asymptotic-range check). The order is the
 least-squares slope over the points that remain (at least 4 are required to
 report a fit).
+
+Backends that declare ``convergence = "exponential"`` (spectral) are refined in
+the number of points N instead; their "order" is the geometric rate, decades of
+error gained per added point (least squares of log₁₀ err against N over the
+points above round-off).
 """
 from __future__ import annotations
 
@@ -19,13 +24,31 @@ import numpy as np
 
 from .norms import field_scale, fit_order, pairwise_orders, weighted_l2
 
-__all__ = ["Study", "convergence_study", "SEQUENCES", "select_asymptotic"]
+__all__ = ["Study", "convergence_study", "SEQUENCES", "select_asymptotic", "resolutions", "exponential_rate"]
 
 PROBE = np.linspace(0.0, 1.0, 20001)
 
 #: refinement sequences (n, levels) per backend: base n refined 2^level times
 SEQUENCES = {"fd": (20, range(0, 6)), "fem-p1": (20, range(0, 6)), "fem": (10, range(0, 5)),
-             "collocation": (4, range(0, 5))}
+             "collocation": (4, range(0, 5)), "spectral": ((4, 6, 8, 10, 12, 14, 16, 20, 24), None)}
+
+
+def resolutions(backend_name, n0=None, levels=None):
+    """[(n, level)]: a base n refined 2^level times, or an explicit list of n (levels None)."""
+    base, lev = SEQUENCES.get(backend_name, (20, range(0, 5)))
+    if lev is None and levels is None:
+        return [(int(n), 0) for n in base]
+    base = n0 or base
+    return [(base, L) for L in (levels if levels is not None else lev)]
+
+
+def exponential_rate(N, err, scale):
+    """Decades of error gained per added point, over the points above round-off."""
+    use = [i for i, e in enumerate(err) if e > 1e3 * np.finfo(float).eps * scale]
+    if len(use) < 2:
+        return None, use
+    slope = np.polyfit(np.asarray(N, dtype=float)[use], np.log10(np.asarray(err)[use]), 1)[0]
+    return float(-slope), use
 
 
 @dataclass
@@ -39,12 +62,14 @@ class Study:
     pairwise: dict = field(default_factory=dict)
     used: dict = field(default_factory=dict)         # (field, norm) -> indices used in the fit
     expected: dict = field(default_factory=dict)     # norm -> theoretical order
+    kind: str = "algebraic"                          # or "exponential": orders are decades per point
 
     def table_rows(self):
         rows = []
         for (fld, norm), errs in self.errors.items():
             rows.append({"backend": self.backend, "case": self.case, "field": fld, "norm": norm,
-                         "expected": self.expected.get(norm), "observed": self.orders.get((fld, norm)),
+                         "expected": ("exponential" if self.kind == "exponential" else self.expected.get(norm)),
+                         "observed": self.orders.get((fld, norm)),
                          "points_used": len(self.used.get((fld, norm), [])),
                          "pairwise": self.pairwise.get((fld, norm)), "errors": errs})
         return rows
@@ -69,14 +94,12 @@ def convergence_study(backend_name: str, case_name: str, *, n0=None, levels=None
     from .manufactured.cases import case
     be = get_backend(backend_name)
     c = case(case_name)
-    base, lev = SEQUENCES.get(backend_name, (20, range(0, 5)))
-    base = n0 or base
-    lev = list(levels if levels is not None else lev)
+    kind = getattr(be, "convergence", "algebraic")
     exact = c.exact(PROBE)
-    norms = [k for k in ("max", "L2", "H1") if k in be.orders] or ["max"]
+    norms = [k for k in ("max", "L2", "H1") if k in be.orders] or ["max", "L2"]
     errors = {(f, nm): [] for f in ("p", "u") for nm in norms}
     h, times, prev = [], [], None
-    for L in lev:
+    for base, L in resolutions(backend_name, n0, levels):
         t0 = time.perf_counter()
         sol = prev = be.solve(c.scene, n=base, level=L, guess=prev)
         times.append(time.perf_counter() - t0)
@@ -92,9 +115,13 @@ def convergence_study(backend_name: str, case_name: str, *, n0=None, levels=None
                 else:
                     errors[(f, nm)].append(weighted_l2(PROBE, g["d" + f] - exact["d" + f]))
     st = Study(backend=backend_name, case=case_name, h=h, errors=errors, times=times,
-               expected={nm: be.orders.get(nm) for nm in norms})
+               expected={nm: be.orders.get(nm) for nm in norms}, kind=kind)
     for key, errs in errors.items():
         scale = field_scale(exact[key[0]], exact["p"])
+        if kind == "exponential":
+            st.orders[key], st.used[key] = exponential_rate(1.0 / np.asarray(h), errs, scale)
+            st.pairwise[key] = []
+            continue
         use = select_asymptotic(h, errs, scale)
         st.used[key] = use
         st.pairwise[key] = pairwise_orders(h, errs) if min(errs) > 0 else []

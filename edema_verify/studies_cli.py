@@ -67,7 +67,10 @@ def _convergence(args):
     lines = ["| backend | case | field | norm | expected | observed | points |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         obs = "—" if r["observed"] is None else f"{r['observed']:.3f}"
-        lines.append(f"| {r['backend']} | {r['case']} | {r['field']} | {r['norm']} | {r['expected']:g} | {obs} | {r['points_used']} |")
+        exp = r["expected"] if isinstance(r["expected"], str) else f"{r['expected']:g}"
+        if r["expected"] == "exponential" and r["observed"] is not None:
+            obs += " decades/point"
+        lines.append(f"| {r['backend']} | {r['case']} | {r['field']} | {r['norm']} | {exp} | {obs} | {r['points_used']} |")
     with open(os.path.join(tmp, "convergence.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
     if os.path.exists(args.out):
@@ -89,18 +92,26 @@ def _compare(args):
     settings = dict(s.split("=", 1) for s in (args.set or []) if "=" in s)
     scene = named_scene(args.scene, **settings)
     probe = np.linspace(0, 1, 4001)
-    sols = {}
+    from .backends.base import Unsupported
+    from .newton import ConvergenceError
+    sols, failed = {}, {}
     for b in args.backend or backend_names():
         be = get_backend(b)
         try:
             be.check(scene)
-        except Exception:
+        except Unsupported:
             continue
-        sols[b] = be.solve(scene, tol=args.tol).eval(probe)
+        try:
+            sols[b] = be.solve(scene, tol=args.tol).eval(probe)
+        except ConvergenceError as exc:        # a loud failure is reported, the others compared
+            failed[b] = str(exc)
+            print(f"edema-verify: {b} did not converge: {exc}", file=sys.stderr)
     if scene.kinematics == "small" and scene.regime == "steady":
         from .exact import ExactSmallStrain
         sols["exact"] = ExactSmallStrain(scene).eval(probe)
     if len(sols) < 2:
+        if failed:
+            raise ConvergenceError(f"compare: fewer than two backends converged ({'; '.join(failed)} failed)")
         raise ValidationError("compare needs at least two backends that serve the scene")
     names = list(sols)
     rows = []
@@ -109,8 +120,11 @@ def _compare(args):
             rows.append({"a": a, "b": b, **{k: float(np.max(np.abs(sols[a][k] - sols[b][k])) /
                                                  field_scale(sols[b][k], sols[b]["p"])) for k in ("p", "u")}})
     if args.json:
-        print(json.dumps(jsonable({"scene": args.scene, "params": scene.params(), "tol": args.tol, "pairs": rows})))
+        print(json.dumps(jsonable({"scene": args.scene, "params": scene.params(), "tol": args.tol, "pairs": rows,
+                                  "failed": failed})))
     else:
         for r in rows:
             print(f"{r['a']:>12} vs {r['b']:<12} max rel diff p {r['p']:.2e}  u {r['u']:.2e}")
+        for b, msg in failed.items():
+            print(f"{b:>12} failed loudly: {msg}")
     return 0

@@ -3,6 +3,8 @@
 Expected orders are read from each backend's ``orders`` (declared next to its
 code): fd 2 (max, L2); fem P1 2 (L2) / 1 (H1); fem P2 3 (max, L2) / 2 (H1);
 collocation 4 (max). Tolerance ±0.15, at least 4 asymptotic refinements.
+Backends that declare exponential convergence (spectral) must gain at least a
+half a decade per added point, falling at every refinement, down to 1e-12.
 """
 import numpy as np
 import pytest
@@ -19,12 +21,28 @@ pytestmark = [pytest.mark.convergence, pytest.mark.filterwarnings("ignore::UserW
 def test_observed_orders(backend, case):
     st = convergence_study(backend, case)
     be = get_backend(backend)
+    if st.kind == "exponential":
+        _check_exponential(st)
+        return
     for (fld, norm), order in st.orders.items():
         expected = be.orders[norm]
         assert order is not None and len(st.used[(fld, norm)]) >= 4, \
             f"{backend}/{case}: too few asymptotic points for {fld} {norm}: {st.errors[(fld, norm)]}"
         assert abs(order - expected) <= 0.15, \
             f"{backend}/{case}: observed {fld} {norm} order {order:.3f}, expected {expected} (pairwise {st.pairwise[(fld, norm)]})"
+
+
+def _check_exponential(st):
+    """Geometric convergence: the error falls at every refinement above round-off,
+    at ≥ 0.5 decades per added point (least squares), down to ≤ 1e-12."""
+    ex = st.errors
+    for key, errs in ex.items():
+        use = st.used[key]
+        assert len(use) >= 4, f"{st.backend}/{st.case}: too few points above round-off for {key}: {errs}"
+        for i, j in zip(use, use[1:]):
+            assert errs[j] < errs[i], f"{st.backend}/{st.case} {key}: no geometric decay {errs}"
+        assert min(errs) <= 1e-12, f"{st.backend}/{st.case} {key}: finest error {min(errs):.2e} > 1e-12"
+        assert st.orders[key] > 0.5, f"{st.backend}/{st.case} {key}: rate {st.orders[key]:.2f} decades/point"
 
 
 def test_broken_boundary_closure_is_caught(monkeypatch):

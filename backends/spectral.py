@@ -1,0 +1,399 @@
+"""Piecewise Chebyshev collocation (the ``spectral`` backend): the accuracy anchor.
+
+Each Lp layer is one or more *pieces*; a layer whose boundary layers are thin
+(√Lp̄ · width > 16) is split geometrically towards every end that carries one
+(interfaces and R = 1, never R = 0), so no piece sees more than a few decay
+lengths. On each piece u and p are polynomials given by their values at the
+N + 1 Chebyshev–Lobatto points; D is the Chebyshev differentiation matrix.
+At the interior points the strong form (the scene's residual divided by R²):
+
+    momentum  S_RR′ + 2 (S_RR − S_ΘΘ)/R − ĉ p′ + b = 0
+    mass      Φ′ + 2Φ/R + Ĵ Lp (Y − p) + q = 0,       Φ = m̂ p′,
+
+with er = Du, et = u/R (= Du at R = 0). The end-point rows are replaced by the
+conditions (row replacement): at R = 0 the symmetry conditions u = 0, p′ = 0
+(no 1/R term is ever evaluated there); at a piece junction continuity of u
+and p (left piece's last row) and of the traction S_RR and the flux Φ (right
+piece's first row); at R = 1 u = u_outer and Φ + ĉ Γ (p − p_outer) = 0 (scaled
+by 1/(1 + Γ); Γ = ∞: p = p_outer).
+
+The Jacobian is assembled analytically from :mod:`edema_verify.physics`
+derivatives as dense blocks (Taylor-tested); the shared Newton and load
+continuation solve it. ``--tol`` chooses N per piece by the plateau rule on
+the Chebyshev coefficients of u and p: N grows until the envelope of the
+trailing sixth of the coefficients, relative to the field scale, is ≤ tol;
+that envelope is the reported error estimate. If the coefficients level off
+(rounding plateau) above tol, the solve fails loudly.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from edema_verify import physics
+from edema_verify.newton import ConvergenceError, solve_nonlinear
+from edema_verify.norms import field_scale
+from edema_verify.solution import Solution
+
+from .base import Backend
+
+__all__ = ["SpectralBackend", "SpectralSystem", "pieces", "cheb", "cheb_coefficients"]
+
+STIFF = 16.0            # √Lp · width above which a layer is split
+N_MAX = 512             # points per piece before giving up
+
+
+def cheb(N):
+    """Lobatto points x_j = −cos(πj/N) (ascending) and the differentiation matrix."""
+    if N == 0:
+        return np.array([0.0]), np.zeros((1, 1))
+    j = np.arange(N + 1)
+    x = -np.cos(np.pi * j / N)
+    c = np.where((j == 0) | (j == N), 2.0, 1.0) * (-1.0) ** j
+    dx = x[:, None] - x[None, :]
+    D = np.outer(c, 1.0 / c) / (dx + np.eye(N + 1))
+    D -= np.diag(D.sum(axis=1))                    # negative-sum trick: exact for constants
+    return x, D
+
+
+def cheb_coefficients(values):
+    """Chebyshev coefficients of the interpolant of values at the Lobatto points (DCT-I)."""
+    from scipy.fft import dct
+    v = np.asarray(values, dtype=float)[::-1]      # descending cos(πj/N) order
+    N = v.size - 1
+    c = dct(v, type=1) / N
+    c[0] /= 2.0
+    c[-1] /= 2.0
+    return c
+
+
+def pieces(scene):
+    """(a, b, Lp) per piece: each layer, split towards its boundary-layer ends when stiff."""
+    out = []
+    for i, (a, b, Lp) in enumerate(scene.layers):
+        k = math.sqrt(Lp)
+        w = b - a
+        if k * w <= STIFF:
+            out.append((a, b, Lp))
+            continue
+        left = i > 0                                # R = 0 carries no boundary layer
+        right = True
+        cuts = {a, b}
+        d = 4.0 / k
+        span = w / 2 if left else w
+        while d < span * 0.75:
+            if right:
+                cuts.add(b - d)
+            if left:
+                cuts.add(a + d)
+            d *= 4.0
+        pts = sorted(cuts)
+        out.extend((lo, hi, Lp) for lo, hi in zip(pts, pts[1:]))
+    return out
+
+
+class _Piece:
+    def __init__(self, a, b, Lp, N):
+        x, D = cheb(N)
+        self.a, self.b, self.Lp, self.N = a, b, Lp, N
+        self.R = a + (b - a) * (x + 1.0) / 2.0
+        self.R[0], self.R[-1] = a, b
+        self.D = D * (2.0 / (b - a))
+        self.centre = a == 0.0
+        self.safeR = np.where(self.R > 0, self.R, 1.0)
+        # ∂et/∂u: diag(1/R), with the regular limit et = u′ at R = 0
+        self.Et = np.diag(1.0 / self.safeR)
+        if self.centre:
+            self.Et[0] = self.D[0]
+        w = np.where(np.arange(N + 1) % 2 == 0, 1.0, -1.0)
+        w[0] *= 0.5
+        w[-1] *= 0.5
+        self.bary = w
+
+    def interpolate(self, vals, R):
+        """Barycentric interpolation of nodal ``vals`` (k, N+1) at points R."""
+        d = R[:, None] - self.R[None, :]
+        exact = np.isclose(d, 0.0, atol=1e-15 * max(1.0, self.b))
+        d = np.where(exact, 1.0, d)
+        W = self.bary[None, :] / d
+        out = (W @ vals.T) / W.sum(axis=1)[:, None]
+        hit = exact.any(axis=1)
+        if np.any(hit):
+            out[hit] = vals.T[np.argmax(exact[hit], axis=1)]
+        return out.T
+
+
+class SpectralSystem:
+    """The collocation residual F(x) and its dense Jacobian for one scene and piece set."""
+
+    def __init__(self, scene, pcs, Ns):
+        self.scene = scene
+        self.P = [_Piece(a, b, Lp, N) for (a, b, Lp), N in zip(pcs, Ns)]
+        self.off = np.concatenate([[0], np.cumsum([2 * (pc.N + 1) for pc in self.P])])
+        self.N = int(self.off[-1])
+        fo = scene.f
+        for pc in self.P:
+            pc.q = fo.q(pc.R, pc.Lp) if scene.forced else 0.0
+            pc.bf = fo.b(pc.R) if scene.forced else 0.0
+
+    def split(self, x):
+        out = []
+        for k, pc in enumerate(self.P):
+            blk = x[self.off[k]:self.off[k + 1]]
+            out.append((blk[:pc.N + 1], blk[pc.N + 1:]))
+        return out
+
+    def _local(self, pc, u, p):
+        s = self.scene
+        du, dp = pc.D @ u, pc.D @ p
+        et = u / pc.safeR
+        if pc.centre:
+            et[0] = du[0]
+        er = du
+        Srr, Stt = physics.stresses(er, et, s.lam, s.mu, s.kinematics)
+        m, J, c = physics.fluid_coefficients(er, et, s.kinematics)
+        return du, dp, er, et, Srr, Stt, m, J, c
+
+    def residual(self, x):
+        s = self.scene
+        parts = self.split(x)
+        F = np.empty_like(x)
+        loc = []
+        for k, (pc, (u, p)) in enumerate(zip(self.P, parts)):
+            du, dp, er, et, Srr, Stt, m, J, c = L = self._local(pc, u, p)
+            loc.append(L)
+            Phi = m * dp
+            invR = 1.0 / pc.safeR
+            Fu = pc.D @ Srr + 2.0 * (Srr - Stt) * invR - c * dp + pc.bf
+            Fp = pc.D @ Phi + 2.0 * Phi * invR + J * pc.Lp * (s.Y - p) + pc.q
+            n = pc.N + 1
+            F[self.off[k]:self.off[k] + n] = Fu
+            F[self.off[k] + n:self.off[k + 1]] = Fp
+        G, pout = s.gamma, s.f.p_outer
+        last = len(self.P) - 1
+        for k, pc in enumerate(self.P):
+            u, p = parts[k]
+            iu0, ip0 = self.off[k], self.off[k] + pc.N + 1
+            iuN, ipN = iu0 + pc.N, ip0 + pc.N
+            if k == 0:
+                F[iu0] = u[0]
+                F[ip0] = loc[0][1][0]
+            else:
+                un, pn = parts[k - 1]
+                Lm = loc[k - 1]
+                F[iu0] = Lm[4][-1] - loc[k][4][0]                       # traction
+                F[ip0] = Lm[6][-1] * Lm[1][-1] - loc[k][6][0] * loc[k][1][0]   # flux
+            if k < last:
+                ur, pr = parts[k + 1]
+                F[iuN] = u[-1] - ur[0]
+                F[ipN] = p[-1] - pr[0]
+            else:
+                F[iuN] = u[-1] - s.f.u_outer
+                if math.isinf(G):
+                    F[ipN] = p[-1] - pout
+                else:
+                    Lk = loc[k]
+                    F[ipN] = (Lk[6][-1] * Lk[1][-1] + Lk[8][-1] * G * (p[-1] - pout)) / (1.0 + G)
+        return F
+
+    def _local_jac(self, pc, u, p):
+        """Dense derivative matrices of the local quantities w.r.t. the piece's (u, p)."""
+        s = self.scene
+        du, dp, er, et, Srr, Stt, m, J, c = self._local(pc, u, p)
+        D, Et = pc.D, pc.Et
+        a_r, a_t, b_r, b_t = physics.stress_derivatives(er, et, s.lam, s.mu, s.kinematics)
+        (m_r, m_t), (J_r, J_t), (c_r, c_t) = physics.fluid_derivatives(er, et, s.kinematics)
+        dg = lambda v: np.asarray(v)[:, None]
+        dSrr = dg(a_r) * D + dg(a_t) * Et
+        dStt = dg(b_r) * D + dg(b_t) * Et
+        dc = dg(c_r) * D + dg(c_t) * Et
+        dPhi_u = dg(dp) * (dg(m_r) * D + dg(m_t) * Et)
+        dPhi_p = dg(m) * D
+        dJ = dg(J_r) * D + dg(J_t) * Et
+        return dict(dSrr=dSrr, dStt=dStt, dc=dc, dPhi_u=dPhi_u, dPhi_p=dPhi_p, dJ=dJ,
+                    m=m, J=J, c=c, dp=dp)
+
+    def jacobian(self, x):
+        s = self.scene
+        parts = self.split(x)
+        A = np.zeros((self.N, self.N))
+        jl = []
+        for k, (pc, (u, p)) in enumerate(zip(self.P, parts)):
+            d = self._local_jac(pc, u, p)
+            jl.append(d)
+            n = pc.N + 1
+            iu, ip = slice(self.off[k], self.off[k] + n), slice(self.off[k] + n, self.off[k + 1])
+            invR = (1.0 / pc.safeR)[:, None]
+            D = pc.D
+            A[iu, iu] = D @ d["dSrr"] + 2.0 * invR * (d["dSrr"] - d["dStt"]) - d["dp"][:, None] * d["dc"]
+            A[iu, ip] = -d["c"][:, None] * D
+            Dr = D + np.diag(2.0 / pc.safeR)
+            A[ip, iu] = Dr @ d["dPhi_u"] + (pc.Lp * (s.Y - p))[:, None] * d["dJ"]
+            A[ip, ip] = Dr @ d["dPhi_p"] - np.diag(d["J"] * pc.Lp)
+        G = s.gamma
+        last = len(self.P) - 1
+        for k, pc in enumerate(self.P):
+            n = pc.N + 1
+            iu0, ip0 = self.off[k], self.off[k] + n
+            iuN, ipN = iu0 + pc.N, ip0 + pc.N
+            us, ps = slice(iu0, iu0 + n), slice(ip0, ip0 + n)
+            d = jl[k]
+            if k == 0:
+                A[iu0] = 0.0
+                A[iu0, iu0] = 1.0
+                A[ip0] = 0.0
+                A[ip0, ps] = pc.D[0]
+            else:
+                nm = self.P[k - 1].N + 1
+                um = slice(self.off[k - 1], self.off[k - 1] + nm)
+                pm = slice(self.off[k - 1] + nm, self.off[k])
+                dm = jl[k - 1]
+                A[iu0] = 0.0
+                A[iu0, um] = dm["dSrr"][-1]
+                A[iu0, us] = -d["dSrr"][0]
+                A[ip0] = 0.0
+                A[ip0, um] = dm["dPhi_u"][-1]
+                A[ip0, pm] = dm["dPhi_p"][-1]
+                A[ip0, us] = -d["dPhi_u"][0]
+                A[ip0, ps] = -d["dPhi_p"][0]
+            A[iuN] = 0.0
+            A[ipN] = 0.0
+            A[iuN, iuN] = 1.0
+            if k < last:
+                A[iuN, self.off[k + 1]] = -1.0
+                A[ipN, ipN] = 1.0
+                A[ipN, self.off[k + 1] + self.P[k + 1].N + 1] = -1.0
+            elif math.isinf(G):
+                A[ipN, ipN] = 1.0
+            else:
+                u, p = parts[k]
+                pout = s.f.p_outer
+                A[ipN, us] = (d["dPhi_u"][-1] + G * (p[-1] - pout) * d["dc"][-1]) / (1.0 + G)
+                A[ipN, ps] = d["dPhi_p"][-1] / (1.0 + G)
+                A[ipN, ipN] += d["c"][-1] * G / (1.0 + G)
+        return A
+
+    def admissible(self, x):
+        if self.scene.kinematics == "small":
+            return True
+        for pc, (u, p) in zip(self.P, self.split(x)):
+            du = pc.D @ u
+            et = u / pc.safeR
+            if np.any(du <= -1.0) or np.any(et[1 if pc.centre else 0:] <= -1.0):
+                return False
+        return True
+
+    def pack(self, fn):
+        """State vector from a function R -> (u, p)."""
+        x = np.empty(self.N)
+        for k, pc in enumerate(self.P):
+            u, p = fn(pc.R)
+            n = pc.N + 1
+            x[self.off[k]:self.off[k] + n] = u
+            x[self.off[k] + n:self.off[k + 1]] = p
+        return x
+
+    def evaluator(self, x):
+        parts = self.split(x)
+        data = []
+        for pc, (u, p) in zip(self.P, parts):
+            data.append(np.array([u, pc.D @ u, p, pc.D @ p]))
+        edges = np.array([pc.b for pc in self.P[:-1]])
+
+        def interp(R):
+            R = np.asarray(R, dtype=float)
+            flat = R.ravel()
+            idx = np.searchsorted(edges, flat, side="left")
+            out = np.empty((4, flat.size))
+            for k, pc in enumerate(self.P):
+                sel = idx == k
+                if np.any(sel):
+                    out[:, sel] = pc.interpolate(data[k], flat[sel])
+            return {name: out[i].reshape(R.shape) for i, name in enumerate(("u", "du", "p", "dp"))}
+        return interp
+
+    def tail(self, x, frac=1.0 / 6.0):
+        """Relative envelope of the trailing coefficients, per field (the plateau rule)."""
+        parts = self.split(x)
+        allp = np.concatenate([p for _, p in parts])
+        est = {}
+        for name, i in (("u", 0), ("p", 1)):
+            vals = np.concatenate([pr[i] for pr in parts])
+            scale = field_scale(vals, allp)
+            worst = 0.0
+            for pr in parts:
+                c = np.abs(cheb_coefficients(pr[i]))
+                k = max(3, int(math.ceil(frac * c.size)))
+                worst = max(worst, float(c[-k:].max()))
+            est[name] = worst
+            est[name + "_rel"] = worst / scale
+        return est
+
+
+class SpectralBackend(Backend):
+    name = "spectral"
+    serves = frozenset({("finite", "steady"), ("small", "steady")})
+    orders = {}                  # no algebraic order: convergence is exponential in N
+    convergence = "exponential"
+    default_n = 32
+    tol_n = 12
+
+    def _solve(self, scene, n, level=0, guess=None, **newton_opts):
+        N = int(n) * 2 ** int(level)
+        if N < 2:
+            from edema_verify.scene import ValidationError
+            raise ValidationError(f"spectral needs n >= 2 points per piece, got {N}")
+        return self._solve_points(scene, N, guess=guess, **newton_opts)
+
+    def _solve_points(self, scene, N, guess=None, **newton_opts):
+        t0 = time.perf_counter()
+        pcs = pieces(scene)
+        make = lambda sc: SpectralSystem(sc, pcs, [N] * len(pcs))
+        first = make(scene)
+        warm = None
+        if guess is not None:
+            warm = first.pack(lambda R: (lambda g: (g["u"], g["p"]))(guess.eval(R)))
+        t1 = time.perf_counter()
+        sysm, res, info = solve_nonlinear(scene, lambda sc: first if sc is scene else make(sc),
+                                          lambda st: np.zeros(st.N), warm=warm, **newton_opts)
+        t2 = time.perf_counter()
+        R = np.concatenate([pc.R if k == 0 else pc.R[1:] for k, pc in enumerate(sysm.P)])
+        parts = sysm.split(res.x)
+        u = np.concatenate([pr[0] if k == 0 else pr[0][1:] for k, pr in enumerate(parts)])
+        p = np.concatenate([pr[1] if k == 0 else pr[1][1:] for k, pr in enumerate(parts)])
+        tail = sysm.tail(res.x)
+        t3 = time.perf_counter()
+        return Solution(scene=scene, backend=self.name, R=R, u=u, p=p, interpolant=sysm.evaluator(res.x),
+                        converged=True, message="Newton converged", iterations=res.iterations,
+                        residual=res.residual,
+                        resolution={"points_per_piece": N, "pieces": len(pcs), "n": N, "nodes": int(R.size)},
+                        setup_time=(t1 - t0) + (t3 - t2), solve_time=t2 - t1,
+                        diagnostics={"newton_step": res.step, "continuation": info["continuation"],
+                                     "unknowns": int(sysm.N), "coefficient_tail": tail,
+                                     "piece_edges": [pc[0] for pc in pcs] + [1.0]})
+
+    def _solve_tol(self, scene, tol, n0=None, **newton_opts):
+        """Grow N until the coefficient tails of u and p are ≤ tol (relative)."""
+        N = int(n0 or self.tol_n)
+        sol, history = None, []
+        setup = solve = 0.0
+        while True:
+            sol = self._solve_points(scene, N, guess=sol, **newton_opts)
+            setup += sol.setup_time
+            solve += sol.solve_time
+            tl = sol.diagnostics["coefficient_tail"]
+            rel = max(tl["u_rel"], tl["p_rel"])
+            history.append((N, rel))
+            if rel <= tol:
+                sol.error_estimate = {"p": tl["p"], "u": tl["u"], "relative": rel, "method": "chebyshev tail"}
+                sol.setup_time, sol.solve_time = setup, solve
+                sol.diagnostics["resolution_history"] = history
+                return sol
+            plateau = len(history) >= 3 and history[-1][1] > 0.25 * history[-3][1]
+            if plateau or N >= N_MAX:
+                why = "coefficients level off (rounding plateau)" if plateau else f"N reached {N_MAX}"
+                raise ConvergenceError(f"spectral: tolerance {tol:g} not reached: {why}; "
+                                       f"tail by N {', '.join(f'{n}:{r:.1e}' for n, r in history)}")
+            N = int(math.ceil(1.5 * N / 2.0) * 2)

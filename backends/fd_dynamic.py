@@ -31,7 +31,7 @@ import time
 import numpy as np
 
 from edema_verify.grids import layer_grid
-from edema_verify.newton import ConvergenceError
+from edema_verify.mol import integrate_affine
 from edema_verify.solution import DynamicSolution
 
 __all__ = ["solve_dynamic"]
@@ -80,6 +80,32 @@ class MOLSystem:
     def c(self, p):
         return -np.tensordot(self.V, p, axes=(0, 0)) / self.V.sum()
 
+    def _knots(self, P):
+        rc = self.rc
+        b = (P[:, 1] - P[:, 0]) / (rc[1] ** 2 - rc[0] ** 2)
+        p_centre = P[:, 0] - b * rc[0] ** 2
+        G = self.scene.gamma
+        pb = np.zeros(P.shape[0]) if math.isinf(G) else P[:, -1] / (1.0 + G * (1.0 - rc[-1]))
+        return np.concatenate([[0.0], rc, [1.0]]), np.column_stack([p_centre, P, pb])
+
+    def fields_at(self, P, R):
+        """u, du, p, dp, e at R for cell states P (nt, N): p linear between cell centres
+        (even in r at the centre, the boundary value at r = 1), u from the exact face values."""
+        xk, pk = self._knots(P)
+        p = np.array([np.interp(R, xk, row) for row in pk])
+        dp = np.array([np.interp(R, 0.5 * (xk[1:] + xk[:-1]), np.diff(row) / np.diff(xk)) for row in pk])
+        e_cells = (P + self.c(P.T)[:, None]) / self.M
+        r = self.r
+        flux = np.concatenate([np.zeros((P.shape[0], 1)), np.cumsum(self.V * e_cells, axis=1)], axis=1)
+        safe = np.where(r > 0, r, 1.0)
+        u_faces = np.where(r > 0, flux / safe ** 2, 0.0)
+        u_faces[:, -1] = 0.0
+        u = np.array([np.interp(R, r, row) for row in u_faces])
+        e = (p + self.c(P.T)[:, None]) / self.M
+        Rs = np.where(R > 0, R, 1.0)
+        du = np.where(R > 0, e - 2.0 * u / Rs, e / 3.0)
+        return {"u": u, "du": du, "p": p, "dp": dp, "e": e}
+
     def steady(self):
         """The discrete steady state: g(p) = 0 (a linear solve)."""
         A = np.column_stack([self.g(col) - self.g(np.zeros(self.N)) for col in np.eye(self.N)])
@@ -87,20 +113,16 @@ class MOLSystem:
 
 
 def solve_dynamic(scene, n, rtol=1e-8, atol=None):
-    from scipy.integrate import solve_ivp
     t0 = time.perf_counter()
     faces = layer_grid(scene, n, graded=True)
     sysm = MOLSystem(scene, faces)
     p0 = sysm.consistent_start()
     atol = 1e-3 * rtol * max(abs(scene.Y), 1e-300) if atol is None else atol
     t1 = time.perf_counter()
-    res = solve_ivp(sysm.rhs, (0.0, scene.t_end), p0, method="BDF", jac=sysm.L, rtol=rtol, atol=atol,
-                    dense_output=True)
+    res = integrate_affine(sysm.L, sysm.b, p0, scene.t_end, rtol, atol, p_inf=sysm.steady(), name="fd (method of lines)")
     t2 = time.perf_counter()
-    if not res.success:
-        raise ConvergenceError(f"fd (method of lines): BDF failed: {res.message}")
     drift = float(np.max(np.abs([sysm.g(res.y[:, k]).sum() for k in range(res.t.size)])))
-    return DynamicSolution(scene=scene, backend="fd", system=sysm, ode=res, steady=sysm.steady(),
+    return DynamicSolution(scene=scene, backend="fd", system=sysm, ode=res, steady=res.p_inf,
                            resolution={"cells": sysm.N, "n": n, "rtol": rtol, "atol": atol},
                            setup_time=t1 - t0, solve_time=t2 - t1,
                            diagnostics={"nfev": int(res.nfev), "njev": int(res.njev), "nlu": int(res.nlu),

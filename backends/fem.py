@@ -33,7 +33,7 @@ from edema_verify.solution import Solution
 from .base import Backend
 from edema_verify.newton import solve_nonlinear
 
-__all__ = ["FEMBackend", "FEMSystem"]
+__all__ = ["FEMBackend", "FEMSystem", "element_values", "element_of"]
 
 
 class FEMSystem:
@@ -145,35 +145,45 @@ class FEMSystem:
 
     def evaluator(self, x):
         """Element-wise evaluation of (u, u′, p, p′) at arbitrary points."""
-        verts = self.nodes
         edofs = self.bu.element_dofs          # (2 or 3, nel), per-field numbering
         xu, xp = x[self.iu], x[self.ip]
-        deg = self.degree
 
         def interp(R):
             R = np.asarray(R, dtype=float)
-            flat = R.ravel()
-            e = np.clip(np.searchsorted(verts, flat, side="left") - 1, 0, verts.size - 2)
-            h = verts[e + 1] - verts[e]
-            xi = (flat - verts[e]) / h
-            if deg == 1:
-                N = np.array([1 - xi, xi])
-                dN = np.array([-np.ones_like(xi), np.ones_like(xi)]) / h
-            else:
-                N = np.array([(1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)])
-                dN = np.array([4 * xi - 3, 4 * xi - 1, 4 - 8 * xi]) / h
             out = {}
             for name, vals in (("u", xu), ("p", xp)):
-                loc = vals[edofs[:, e]]
-                out[name] = np.sum(N * loc, axis=0).reshape(R.shape)
-                out["d" + name] = np.sum(dN * loc, axis=0).reshape(R.shape)
+                v, dv = element_values(self.nodes, edofs, self.degree, vals[None, :], R.ravel())
+                out[name], out["d" + name] = v[0].reshape(R.shape), dv[0].reshape(R.shape)
             return out
         return interp
 
 
+def element_of(verts, R):
+    """Index of the element [verts[e], verts[e+1]] holding each R (left element at a node)."""
+    return np.clip(np.searchsorted(verts, R, side="left") - 1, 0, verts.size - 2)
+
+
+def element_values(verts, edofs, degree, vals, R, elem=None):
+    """Values and R-derivatives of Lagrange P1/P2 fields ``vals`` (k, ndofs) at R,
+    in element ``elem`` (default: the element holding R); returns two (k, len(R)) arrays."""
+    R = np.asarray(R, dtype=float)
+    e = element_of(verts, R) if elem is None else elem
+    h = verts[e + 1] - verts[e]
+    xi = (R - verts[e]) / h
+    if degree == 1:
+        N = np.array([1 - xi, xi])
+        dN = np.array([-np.ones_like(xi), np.ones_like(xi)]) / h
+    else:
+        N = np.array([(1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)])
+        dN = np.array([4 * xi - 3, 4 * xi - 1, 4 - 8 * xi]) / h
+    loc = vals[:, edofs[:, e]]                 # (k, nloc, len(R))
+    return np.einsum("knr,nr->kr", loc, N), np.einsum("knr,nr->kr", loc, dN)
+
+
 class FEMBackend(Backend):
-    serves = frozenset({("finite", "steady"), ("small", "steady")})
+    serves = frozenset({("finite", "steady"), ("small", "steady"), ("small", "dynamic")})
     default_n = 100
+    dynamic_n = 100
     tol_n = 16
 
     def __init__(self, degree: int = 2):
@@ -187,7 +197,16 @@ class FEMBackend(Backend):
         if degree == 2:
             self.orders["max"] = 3.0
 
-    def _solve(self, scene, n, level=0, guess=None, graded=True, **newton_opts):
+    def _solve_tol(self, scene, tol, **options):
+        if scene.regime == "dynamic":       # --tol is the time integrator's rtol
+            from .fem_dynamic import solve_dynamic
+            return solve_dynamic(scene, self.dynamic_n, self.degree, rtol=tol, name=self.name)
+        return super()._solve_tol(scene, tol, **options)
+
+    def _solve(self, scene, n, level=0, guess=None, graded=True, rtol=1e-8, **newton_opts):
+        if scene.regime == "dynamic":
+            from .fem_dynamic import solve_dynamic
+            return solve_dynamic(scene, n * 2 ** level, self.degree, rtol=rtol, name=self.name)
         t0 = time.perf_counter()
         nodes = layer_grid(scene, n, level, graded=graded)
         make = lambda sc: FEMSystem(sc, nodes, self.degree)

@@ -232,6 +232,20 @@ class LaplaceReference:
             return P * (1 - k / mp.sinh(k) - 3 * I) / self.M
         return np.array([self._invert(F, float(ti)) for ti in np.atleast_1d(t)])
 
+    def p(self, r, t):
+        """p(r, t) (Talbot inversion per point); r > 0 uses P (1 − sinh κr / (r sinh κ))."""
+        import mpmath as mp
+        out = np.empty((np.size(t), np.size(r)))
+        for j, rj in enumerate(np.atleast_1d(r)):
+            rj = mp.mpf(float(rj))
+
+            def F(s, rj=rj):
+                k, I, P = self._parts(s)
+                return P * (1 - (k / mp.sinh(k) if rj == 0 else mp.sinh(k * rj) / (rj * mp.sinh(k))))
+            for i, ti in enumerate(np.atleast_1d(t)):
+                out[i, j] = self._invert(F, float(ti))
+        return out
+
     def p0_steady(self):
         k = math.sqrt(self.Lp)
         return self.Y * (1.0 - k / math.sinh(k)) if k < 700 else self.Y

@@ -107,11 +107,13 @@ class Solution:
 
 @dataclass
 class DynamicSolution:
-    """A verified method-of-lines solution of a dynamic scene (cell-centred p).
+    """A verified method-of-lines solution of a dynamic scene.
 
-    ``eval(R, t)`` and ``fields(R, t)`` return arrays of shape (len(t), len(R)); p is
-    interpolated linearly between cell centres (even in r at the centre, the
-    boundary value at r = 1), u from the exact face values."""
+    ``system`` is the backend's semi-discrete system: it owns the state layout and
+    provides ``r`` (its nodes), ``fields_at(P, R)`` (u, du, p, dp, e at R for
+    states P of shape (nt, N)) and ``steady()``; ``ode`` is the integrator's
+    result with dense output. ``eval(R, t)`` and ``fields(R, t)`` return arrays
+    of shape (len(t), len(R))."""
     scene: object
     backend: str
     system: object
@@ -145,35 +147,12 @@ class DynamicSolution:
         return np.linspace(0.0, self.scene.t_end, 11)
 
     def cells(self, t):
-        return np.atleast_2d(self.ode.sol(np.atleast_1d(np.asarray(t, dtype=float)))).T   # (nt, N)
-
-    def _knots(self, P):
-        sy, rc = self.system, self.system.rc
-        b = (P[:, 1] - P[:, 0]) / (rc[1] ** 2 - rc[0] ** 2)
-        p_centre = P[:, 0] - b * rc[0] ** 2
-        G = self.scene.gamma
-        pb = np.zeros(P.shape[0]) if math.isinf(G) else P[:, -1] / (1.0 + G * (1.0 - rc[-1]))
-        return np.concatenate([[0.0], rc, [1.0]]), np.column_stack([p_centre, P, pb])
+        """The integrator's state at times t, shape (len(t), N)."""
+        return np.atleast_2d(self.ode.sol(np.atleast_1d(np.asarray(t, dtype=float)))).T
 
     def eval(self, R, t) -> dict:
         R = np.atleast_1d(np.asarray(R, dtype=float))
-        P = self.cells(t)
-        sy = self.system
-        xk, pk = self._knots(P)
-        p = np.array([np.interp(R, xk, row) for row in pk])
-        dp = np.array([np.interp(R, 0.5 * (xk[1:] + xk[:-1]), np.diff(row) / np.diff(xk)) for row in pk])
-        c = sy.c(P.T)
-        e_cells = (P + c[:, None]) / sy.M
-        r = sy.r
-        flux = np.concatenate([np.zeros((P.shape[0], 1)), np.cumsum(sy.V * e_cells, axis=1)], axis=1)
-        safe = np.where(r > 0, r, 1.0)
-        u_faces = np.where(r > 0, flux / safe ** 2, 0.0)
-        u_faces[:, -1] = 0.0
-        u = np.array([np.interp(R, r, row) for row in u_faces])
-        e = (p + c[:, None]) / sy.M
-        Rs = np.where(R > 0, R, 1.0)
-        du = np.where(R > 0, e - 2.0 * u / Rs, e / 3.0)
-        return {"u": u, "du": du, "p": p, "dp": dp, "e": e}
+        return self.system.fields_at(self.cells(t), R)
 
     def fields(self, R, t) -> dict:
         R = np.atleast_1d(np.asarray(R, dtype=float))
@@ -189,8 +168,7 @@ class DynamicSolution:
     def t_ss(self) -> float:
         """First t with |p(0,t) − p∞(0)| = p∞(0)/e, by Brent's method on the dense output."""
         from scipy.optimize import brentq
-        xk, pk = self._knots(self.steady[None, :])
-        pinf = float(pk[0, 0])
+        pinf = float(self.system.fields_at(self.steady[None, :], np.array([0.0]))["p"][0, 0])
         h = lambda t: abs(float(self.centre(t)[0][0]) - pinf) - pinf / math.e
         ts = self.ode.t
         vals = [h(t) for t in ts]

@@ -6,6 +6,7 @@ import pytest
 from edema_verify.api import solve
 from edema_verify.backends.base import Unsupported
 from edema_verify.exact import ExactSmallStrain, LaplaceReference
+from edema_verify.norms import field_scale
 from edema_verify.scene import named_scene
 
 TIMES = np.array([1e-3, 1e-2, 0.1, 1.0])
@@ -45,7 +46,7 @@ def test_t_ss_backend_against_reference(Lp):
 def test_consistent_start_and_invariant():
     s = solve(named_scene("fig5", Lp=1.0), "fd", n=200)
     P = s.cells(np.array([0.0]))[0]
-    assert np.ptp(P) == 0.0 and P[0] > 0            # uniform p0, and not the inconsistent 0
+    assert np.ptp(P) <= 1e-12 * P[0] and P[0] > 0     # uniform p0 (to rounding), not the inconsistent 0
     assert s.diagnostics["constraint_drift"] < 1e-9
     ev = s.eval(np.array([1.0]), np.array([0.0, 1.0]))
     assert np.all(ev["u"] == 0.0) and np.all(ev["p"] == 0.0)     # u(1) = 0, p(1) = 0 (Γ = ∞)
@@ -53,7 +54,7 @@ def test_consistent_start_and_invariant():
 
 
 def test_dynamic_refused_by_steady_only_backends():
-    for name in ("collocation", "fem"):
+    for name in ("collocation", "spectral"):
         with pytest.raises(Unsupported):
             solve(named_scene("fig5"), name)
 
@@ -67,3 +68,54 @@ def test_dynamic_cli_json(capsys):
     assert d["t"] == [0.0, 0.01, 1.0] and isinstance(d["t_ss"], float)
     assert len(d["at"]["p"]) == 3 and len(d["at"]["p"][0]) == 3 and d["at"]["R"] == [0.0, 0.5, 1.0]
     assert main(["solve", "--scene", "fig5", "--backend", "fd", "--times", "0,99"]) == 2
+
+
+@pytest.mark.parametrize("Lp", [0.01, 1.0, 100.0])
+@pytest.mark.parametrize("backend,order", [("fem", 3.0), ("fem-p1", 2.0)])
+def test_fem_mol_matches_laplace_reference(backend, order, Lp):
+    """Centre values converge at the L² order or better (P2 is superconvergent
+    at r = 0: observed 3.5–4.4); P2 at 100 elements is within 1e-5. P1's centre
+    values converge like h² log(1/h) in the r²-weighted problem (e(0, t) rates
+    1.83, 1.85, 1.86 for 50…400 elements at Lp = 1; p(0, t) 1.76–1.77 at Lp = 100),
+    so P1 is held to rates in (1.75, 2.15)."""
+    ref = LaplaceReference(Lp)
+    p_ex, e_ex = ref.p0(TIMES), ref.e0(TIMES)
+    errs = []
+    for n in (25, 50, 100):
+        s = solve(named_scene("fig5", Lp=Lp, t_end=1.0), backend, n=n, rtol=1e-10)
+        p, e = s.centre(TIMES)
+        errs.append([np.max(np.abs(p - p_ex) / np.abs(p_ex)), np.max(np.abs(e - e_ex) / np.abs(e_ex))])
+    errs = np.array(errs)
+    rates = np.log2(errs[:-1] / errs[1:])
+    if order == 2.0:
+        assert np.all(rates > 1.75) and np.all(rates < 2.15), rates
+    else:
+        assert np.all(rates > order - 0.15), rates
+        assert errs[-1].max() < 1e-5, errs
+
+
+@pytest.mark.parametrize("Lp", [0.01, 0.1, 1.0, 10.0, 100.0, 1000.0])
+def test_fem_t_ss_against_reference(Lp):
+    ref = LaplaceReference(Lp).t_ss()
+    s = solve(named_scene("fig5", Lp=Lp, t_end=min(5.0, 50.0 / Lp)), "fem", n=100)
+    assert abs(s.t_ss() - ref) / ref < 1e-4
+
+
+@pytest.mark.parametrize("gamma,edges,Lp", [(2.0, (), (1.0,)), (0.0, (), (3.0,)), (5.0, (0.2,), (10.0, 0.1)),
+                                            ("inf", (0.2,), (10.0, 0.1))])
+def test_fd_and_fem_agree_on_robin_and_layered_dynamics(gamma, edges, Lp):
+    """No exact reference here: the two discretisations must agree, keep the
+    hidden constraint, and relax to the exact steady state."""
+    sc = named_scene("fig5").replace(gamma=float(gamma), edges=edges, Lp=Lp, t_end=30.0)
+    a = solve(sc, "fem", n=100, rtol=1e-10)
+    b = solve(sc, "fd", n=800, rtol=1e-10)
+    t = np.array([1e-3, 1e-2, 0.1, 1.0])
+    R = np.linspace(0.0, 1.0, 41)
+    ea, eb = a.eval(R, t), b.eval(R, t)
+    for k in ("p", "u"):
+        scale = field_scale(ea[k], ea["p"])
+        assert np.max(np.abs(ea[k] - eb[k])) / scale < 2e-4, k
+    assert a.diagnostics["constraint_drift"] < 1e-9
+    steady = ExactSmallStrain(sc.replace(regime="steady", t_end=None)).eval(R)
+    late = a.eval(R, [30.0])
+    assert np.max(np.abs(late["p"][0] - steady["p"])) < 1e-6 * max(1.0, np.max(np.abs(steady["p"])))

@@ -1,0 +1,177 @@
+"""Method of lines for the dynamic small-strain problem (Appendix A) — fem in space.
+
+As in the fd method of lines, the momentum balance (A.10) is integrated exactly
+in space, M e − p = c(t), and u(1) = 0 (∫ e dV = 0) gives c = −∫ r² p dr / V,
+V = 1/3: u is eliminated exactly, u(r) = r⁻² ∫₀^r s² e ds. The mass balance
+(A.11) is discretised by Galerkin in P1 or P2 Lagrange p (Lp jumps are nodes):
+
+    (1/M)(Mm ṗ + ċ w) = A p + f,   ċ = −wᵀṗ/V,
+    Mm = ∫ r² φ_i φ_j,  w = ∫ r² φ_i,  A = −∫ r² (φ_i′ φ_j′ + Lp φ_i φ_j) − Γ φ_i(1) φ_j(1),
+    f = Y ∫ r² Lp φ_i.
+
+The matrix E = Mm − w wᵀ/V is singular with the constants as null space
+(Mm 1 = w), so for Γ < ∞ this is an index-1 DAE whose hidden constraint is
+1ᵀ(A p + f) = 0 (everything that enters leaves through r = 1). It is reduced
+exactly as in fd: ṗ = z − (gᵀz / gᵀ1) 1 with z = M Mm⁻¹ (A p + f) and g = Aᵀ1,
+which keeps the (linear) constraint invariant; the consistent start is the
+uniform p₀ = Y ∫ r² Lp / (∫ r² Lp + Γ) (u = 0 ⇒ e = 0 ⇒ p uniform).
+For Γ = ∞, p(1) = 0 is a Dirichlet condition; the test functions vanish at
+r = 1, the free block E_ff is regular (Sherman–Morrison on Mm_ff), and the
+system is an ODE that starts exactly from the paper's zero state: the discrete
+fast mode (rate ∝ 1/h) carries the initial layer that the continuous DAE
+resolves by a jump. Both reduced systems are affine with a constant (dense)
+Jacobian; scipy's BDF integrates them with error control (in deviation
+variables, :mod:`edema_verify.mol`).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+from edema_verify.grids import layer_grid
+from edema_verify.mol import integrate_affine
+from edema_verify.solution import DynamicSolution
+
+from .fem import element_values
+
+__all__ = ["FEMMOLSystem", "solve_dynamic"]
+
+_GX, _GW = np.polynomial.legendre.leggauss(4)       # exact for s² × P2
+
+
+class FEMMOLSystem:
+    def __init__(self, scene, nodes, degree):
+        from skfem import Basis, BilinearForm, ElementLineP1, ElementLineP2, FacetBasis, LinearForm, MeshLine, asm
+        s = self.scene = scene
+        self.degree = degree
+        self.verts = np.asarray(nodes, dtype=float)
+        mesh = MeshLine(self.verts).with_boundaries({"outer": lambda x: np.isclose(x[0], 1.0)})
+        el = ElementLineP2() if degree == 2 else ElementLineP1()
+        ib = Basis(mesh, el, intorder=2 * degree + 3)
+        self.edofs = ib.element_dofs
+        self.ndofs = ib.N
+        locs = ib.doflocs[0]
+        self.order = np.argsort(locs)
+        self.r = locs[self.order]                      # the nodes, for output at "its nodes"
+        lp = lambda x: s.lp_at(x)
+        Mm = asm(BilinearForm(lambda u, v, w: w.x[0] ** 2 * u * v), ib).tocsc()
+        K = asm(BilinearForm(lambda u, v, w: w.x[0] ** 2 * u.grad[0] * v.grad[0]), ib)
+        Lm = asm(BilinearForm(lambda u, v, w: w.x[0] ** 2 * lp(w.x[0]) * u * v), ib)
+        self.w = asm(LinearForm(lambda v, w: w.x[0] ** 2 * v), ib)
+        f = s.Y * asm(LinearForm(lambda v, w: w.x[0] ** 2 * lp(w.x[0]) * v), ib)
+        A = -(K + Lm)
+        G = s.gamma
+        if 0.0 < G < math.inf:
+            fb = FacetBasis(mesh, el, facets="outer")
+            A = A - G * asm(BilinearForm(lambda u, v, w: u * v), fb)
+        A = A.tocsc()
+        self.V = 1.0 / 3.0
+        self.M = s.M
+        self.A, self.f = A, f
+        n = self.ndofs
+        if math.isinf(G):
+            last = int(np.argmin(np.abs(locs - 1.0)))
+            self.free = np.setdiff1d(np.arange(n), [last])
+        else:
+            self.free = np.arange(n)
+        fr = self.free
+        Aff = A[fr][:, fr].toarray()
+        lu = spla.splu(Mm[fr][:, fr].tocsc())
+        X = lu.solve(Aff)                              # Mm_ff⁻¹ A_ff
+        xf = lu.solve(f[fr])
+        if math.isinf(G):
+            wf = self.w[fr]
+            y = lu.solve(wf)
+            den = self.V - wf @ y                      # > 0: 1 is not in the test space
+            self.L = self.M * (X + np.outer(y, wf @ X) / den)
+            self.b = self.M * (xf + y * (wf @ xf) / den)
+            self.gradC = None
+        else:
+            g = np.asarray(A.sum(axis=0)).ravel()      # ∇ of the constraint 1ᵀ(A p + f)
+            Z, zb = self.M * X, self.M * xf
+            self.L = Z - np.outer(np.ones(n), g @ Z) / g.sum()
+            self.b = zb - (g @ zb) / g.sum()
+            self.gradC = g
+
+    def rhs(self, t, p):
+        return self.L @ p + self.b
+
+    def full(self, P):
+        """States (nt, n_free) → all nodal values (nt, ndofs) (p(1) = 0 when Γ = ∞)."""
+        out = np.zeros((P.shape[0], self.ndofs))
+        out[:, self.free] = P
+        return out
+
+    def consistent_start(self):
+        if self.gradC is None:
+            return np.zeros(self.free.size)
+        one = np.ones(self.ndofs)
+        return -(one @ self.f) / (one @ (self.A @ one)) * one
+
+    def constraint(self, P):
+        """1ᵀ(A p + f) per state (Γ < ∞): the hidden constraint, zero on the exact manifold."""
+        Pf = self.full(np.atleast_2d(P))
+        return Pf @ np.asarray(self.A.sum(axis=0)).ravel() + self.f.sum()
+
+    def steady(self):
+        fr = self.free
+        return spla.spsolve(self.A[fr][:, fr].tocsc(), -self.f[fr])
+
+    def c(self, Pf):
+        return -(Pf @ self.w) / self.V
+
+    def fields_at(self, P, R):
+        """u, du, p, dp, e at R for states P (nt, n_free)."""
+        Pf = self.full(P)
+        R = np.asarray(R, dtype=float)
+        p, dp = element_values(self.verts, self.edofs, self.degree, Pf, R)
+        c = self.c(Pf)[:, None]
+        e = (p + c) / self.M
+        # ∫₀^R s² p ds: whole elements before R plus the partial element (4-point Gauss, exact)
+        v = self.verts
+        nel = v.size - 1
+        a, bnd = v[:-1], v[1:]
+        sq = a[:, None] + (bnd - a)[:, None] * (_GX + 1) / 2              # (nel, 4)
+        el = np.repeat(np.arange(nel), 4)
+        pv, _ = element_values(v, self.edofs, self.degree, Pf, sq.ravel(), elem=el)
+        whole = (pv.reshape(-1, nel, 4) * (sq ** 2 * (bnd - a)[:, None] / 2 * _GW)).sum(axis=2)
+        cum = np.concatenate([np.zeros((Pf.shape[0], 1)), np.cumsum(whole, axis=1)], axis=1)
+        from .fem import element_of
+        eR = element_of(v, R)
+        lo = v[eR]
+        pts = lo[:, None] + (R - lo)[:, None] * (_GX + 1) / 2              # (nR, 4)
+        pp, _ = element_values(v, self.edofs, self.degree, Pf, pts.ravel(), elem=np.repeat(eR, 4))
+        part = (pp.reshape(-1, R.size, 4) * (pts ** 2 * (R - lo)[:, None] / 2 * _GW)).sum(axis=2)
+        integral = cum[:, eR] + part + c * R ** 3 / 3.0
+        Rs = np.where(R > 0, R, 1.0)
+        u = np.where(R > 0, integral / (self.M * Rs ** 2), 0.0)
+        du = np.where(R > 0, e - 2.0 * u / Rs, e / 3.0)
+        return {"u": u, "du": du, "p": p, "dp": dp, "e": e}
+
+
+def solve_dynamic(scene, n, degree=2, rtol=1e-8, atol=None, name="fem"):
+    t0 = time.perf_counter()
+    nodes = layer_grid(scene, n, graded=True)
+    sysm = FEMMOLSystem(scene, nodes, degree)
+    p0 = sysm.consistent_start()
+    atol = 1e-3 * rtol * max(abs(scene.Y), 1e-300) if atol is None else atol
+    t1 = time.perf_counter()
+    res = integrate_affine(sysm.L, sysm.b, p0, scene.t_end, rtol, atol, p_inf=sysm.steady(), name=f"{name} (method of lines)")
+    t2 = time.perf_counter()
+    if sysm.gradC is not None:
+        drift = float(np.max(np.abs(sysm.constraint(res.y.T)))) / max(float(np.abs(sysm.f).sum()), 1e-300)
+        start = f"consistent uniform p0 = {p0[0]:.6g} (u = 0)"
+    else:
+        drift = 0.0                                    # no algebraic constraint left in the ODE
+        start = "p0 = 0 (Γ = ∞: regular ODE, the fast mode carries the initial layer)"
+    return DynamicSolution(scene=scene, backend=name, system=sysm, ode=res, steady=res.p_inf,
+                           resolution={"elements": int(nodes.size - 1), "degree": degree, "n": n,
+                                       "rtol": rtol, "atol": atol, "unknowns": int(p0.size)},
+                           setup_time=t1 - t0, solve_time=t2 - t1,
+                           diagnostics={"nfev": int(res.nfev), "njev": int(res.njev), "nlu": int(res.nlu),
+                                        "steps": int(res.t.size - 1), "constraint_drift": drift,
+                                        "initial_values": start,
+                                        "integrator": "scipy BDF on the index-reduced ODE"})

@@ -5,7 +5,9 @@ A backend is a class with
 1. ``name``: the registry key;
 2. ``serves``: the set of (kinematics, regime) pairs it can solve;
 3. ``orders``: the convergence orders it must show, per norm (``"max"``, ``"L2"``,
-   ``"H1"``), read by the convergence tests and studies;
+   ``"H1"``), read by the convergence tests and studies (dynamic backends also
+   declare ``dynamic_orders``, per field: ``{"p": {...}, "u": {...}}``; a backend
+   converging geometrically in N declares ``convergence = "exponential"``);
 4. ``_solve(scene, n, level=0, guess=None, **options) -> Solution`` for a fixed
    resolution (``n`` base cells, refined ``2**level`` times; successive levels must
    nest); ``guess`` is a coarser Solution to start from (nested iteration),

@@ -152,6 +152,7 @@ class FDBackend(Backend):
     name = "fd"
     serves = frozenset({("finite", "steady"), ("small", "steady"), ("small", "dynamic")})
     orders = {"max": 2.0, "L2": 2.0}
+    dynamic_orders = {"p": {"max": 2.0, "L2": 2.0}, "u": {"max": 2.0, "L2": 2.0}}
     default_n = 400
     dynamic_n = 200
     tol_n = 32

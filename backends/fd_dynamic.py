@@ -31,7 +31,7 @@ import time
 import numpy as np
 
 from edema_verify.grids import layer_grid
-from edema_verify.mol import integrate_affine
+from edema_verify.mol import GAUSS3, check_forcing, integrate_affine
 from edema_verify.solution import DynamicSolution
 
 __all__ = ["solve_dynamic"]
@@ -53,6 +53,12 @@ class MOLSystem:
         gC = -self.V * self.Lp                            # ∇(Σ g): the constraint's gradient
         gC[-1] -= self.beta
         self.gradC = gC
+        fo = s.forcing
+        if fo is not None and fo.mass is not None:           # manufactured source: cell integrals
+            x, wq = (np.array(v) for v in GAUSS3)
+            h = np.diff(r)[:, None]
+            self._qr = r[:-1, None] + h * x
+            self._qw = h * wq * self._qr ** 2
         # affine right-hand side ṗ = L p + b, built column by column
         self.b = self._rhs(np.zeros(N))
         self.L = np.column_stack([self._rhs(col) - self.b for col in np.eye(N)])
@@ -70,8 +76,25 @@ class MOLSystem:
     def rhs(self, t, p):
         return self.L @ p + self.b
 
+    def Q(self, t, rate=False):
+        """∫ r² q dr per cell (``rate``: of ∂t q)."""
+        fo = self.scene.f
+        fn = fo.q_rate if rate else fo.q
+        return (fn(self._qr, self.Lp[:, None], t) * self._qw).sum(axis=1)
+
+    def source(self, t):
+        """The manufactured source's part of ṗ, keeping Σ (g + Q) = 0 invariant."""
+        wq = self.M * self.Q(t) / self.V
+        return wq - (self.gradC @ wq + self.Q(t, rate=True).sum()) / self.gradC.sum()
+
     def consistent_start(self):
-        """Uniform p₀ with Σ g(p₀) = 0 (u = 0, so e = 0 and p is uniform)."""
+        """Uniform p₀ with Σ g(p₀) = 0 (u = 0, so e = 0 and p is uniform); with a
+        prescribed p(r, 0), its cell-centre values shifted onto Σ (g + Q) = 0."""
+        fo = self.scene.forcing
+        if fo is not None and fo.p_initial is not None:
+            p = np.asarray(fo.p_initial(self.rc), dtype=float)
+            extra = self.Q(0.0).sum() if fo.mass is not None else 0.0
+            return p - (self.g(p).sum() + extra) / self.gradC.sum()
         one = np.ones(self.N)
         s0 = self.g(np.zeros(self.N)).sum()
         s1 = self.g(one).sum() - s0
@@ -113,19 +136,24 @@ class MOLSystem:
 
 
 def solve_dynamic(scene, n, rtol=1e-8, atol=None):
+    check_forcing(scene, "fd")
     t0 = time.perf_counter()
     faces = layer_grid(scene, n, graded=True)
     sysm = MOLSystem(scene, faces)
     p0 = sysm.consistent_start()
     atol = 1e-3 * rtol * max(abs(scene.Y), 1e-300) if atol is None else atol
     t1 = time.perf_counter()
-    res = integrate_affine(sysm.L, sysm.b, p0, scene.t_end, rtol, atol, p_inf=sysm.steady(), name="fd (method of lines)")
+    res = integrate_affine(sysm.L, sysm.b, p0, scene.t_end, rtol, atol, p_inf=sysm.steady(),
+                           source=sysm.source if scene.forced and scene.f.mass is not None else None,
+                           name="fd (method of lines)")
     t2 = time.perf_counter()
-    drift = float(np.max(np.abs([sysm.g(res.y[:, k]).sum() for k in range(res.t.size)])))
+    drift = float(np.max(np.abs([sysm.g(res.y[:, k]).sum() + (sysm.Q(t).sum() if hasattr(sysm, "_qr") else 0.0)
+                                 for k, t in enumerate(res.t)])))
     return DynamicSolution(scene=scene, backend="fd", system=sysm, ode=res, steady=res.p_inf,
                            resolution={"cells": sysm.N, "n": n, "rtol": rtol, "atol": atol},
                            setup_time=t1 - t0, solve_time=t2 - t1,
                            diagnostics={"nfev": int(res.nfev), "njev": int(res.njev), "nlu": int(res.nlu),
                                         "steps": int(res.t.size - 1), "constraint_drift": drift,
-                                        "initial_values": f"consistent uniform p0 = {p0[0]:.6g} (u = 0)",
+                                        "initial_values": (f"consistent uniform p0 = {p0[0]:.6g} (u = 0)" if not scene.forced
+                                                           else "prescribed p(r, 0), shifted onto the constraint"),
                                         "integrator": "scipy BDF on the index-reduced ODE"})

@@ -196,6 +196,10 @@ class FEMBackend(Backend):
         self.orders = {"L2": degree + 1.0, "H1": float(degree)}
         if degree == 2:
             self.orders["max"] = 3.0
+        # dynamics: u is the exact integral of e = (p + c)/M, so it gains an order in P2
+        # (P1's u is held to 2 by c = −3∫r²p); u′ = e − 2u/R follows p's L² order
+        self.dynamic_orders = ({"p": {"L2": 2.0, "H1": 1.0}, "u": {"L2": 2.0, "H1": 2.0}} if degree == 1 else
+                               {"p": {"max": 3.0, "L2": 3.0, "H1": 2.0}, "u": {"max": 4.0, "L2": 4.0, "H1": 3.0}})
 
     def _solve_tol(self, scene, tol, **options):
         if scene.regime == "dynamic":       # --tol is the time integrator's rtol

@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from edema_verify.grids import layer_grid
-from edema_verify.mol import integrate_affine
+from edema_verify.mol import check_forcing, integrate_affine
 from edema_verify.solution import DynamicSolution
 
 from .fem import element_values
@@ -53,7 +53,7 @@ class FEMMOLSystem:
         ib = Basis(mesh, el, intorder=2 * degree + 3)
         self.edofs = ib.element_dofs
         self.ndofs = ib.N
-        locs = ib.doflocs[0]
+        locs = self._locs = ib.doflocs[0]
         self.order = np.argsort(locs)
         self.r = locs[self.order]                      # the nodes, for output at "its nodes"
         lp = lambda x: s.lp_at(x)
@@ -68,6 +68,18 @@ class FEMMOLSystem:
             fb = FacetBasis(mesh, el, facets="outer")
             A = A - G * asm(BilinearForm(lambda u, v, w: u * v), fb)
         A = A.tocsc()
+        fo = s.forcing
+        if fo is not None and fo.mass is not None:     # manufactured source: quadrature → load vector
+            import scipy.sparse as sp
+            X = np.asarray(ib.global_coordinates()[0])       # (nel, nq)
+            wdx = ib.dx * X ** 2
+            rows, vals = [], []
+            for i in range(self.edofs.shape[0]):
+                rows.append(np.repeat(self.edofs[i], X.shape[1]))
+                vals.append((np.asarray(ib.basis[i][0]) * wdx).ravel())
+            cols = np.tile(np.arange(X.size), self.edofs.shape[0])
+            self._Bq = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), cols)), shape=(ib.N, X.size))
+            self._qx, self._qlp = X.ravel(), s.lp_at(X.ravel())
         self.V = 1.0 / 3.0
         self.M = s.M
         self.A, self.f = A, f
@@ -82,10 +94,12 @@ class FEMMOLSystem:
         lu = spla.splu(Mm[fr][:, fr].tocsc())
         X = lu.solve(Aff)                              # Mm_ff⁻¹ A_ff
         xf = lu.solve(f[fr])
+        self._lu = lu
         if math.isinf(G):
             wf = self.w[fr]
             y = lu.solve(wf)
             den = self.V - wf @ y                      # > 0: 1 is not in the test space
+            self._y, self._den = y, den
             self.L = self.M * (X + np.outer(y, wf @ X) / den)
             self.b = self.M * (xf + y * (wf @ xf) / den)
             self.gradC = None
@@ -95,6 +109,20 @@ class FEMMOLSystem:
             self.L = Z - np.outer(np.ones(n), g @ Z) / g.sum()
             self.b = zb - (g @ zb) / g.sum()
             self.gradC = g
+
+    def load(self, t, rate=False):
+        """∫ r² q φ_i dr (``rate``: of ∂t q)."""
+        fo = self.scene.f
+        return self._Bq @ (fo.q_rate if rate else fo.q)(self._qx, self._qlp, t)
+
+    def source(self, t):
+        """The manufactured source's part of ṗ (Γ < ∞: keeping 1ᵀ(A p + f + f_q) = 0)."""
+        fq = self.load(t)[self.free]
+        if self.gradC is None:
+            return self.M * (self._lu.solve(fq) + self._y * (self._y @ fq) / self._den)
+        z = self.M * self._lu.solve(fq)
+        g = self.gradC
+        return z - (g @ z + self.load(t, rate=True).sum()) / g.sum()
 
     def rhs(self, t, p):
         return self.L @ p + self.b
@@ -106,15 +134,27 @@ class FEMMOLSystem:
         return out
 
     def consistent_start(self):
+        """Zero (Γ = ∞) or the uniform p₀ on the constraint; a prescribed p(r, 0) is
+        interpolated and, for Γ < ∞, shifted onto 1ᵀ(A p + f + f_q) = 0."""
+        fo = self.scene.forcing
+        one = np.ones(self.ndofs)
+        if fo is not None and fo.p_initial is not None:
+            p = np.asarray(fo.p_initial(self._locs), dtype=float)
+            if self.gradC is None:
+                return p[self.free]
+            extra = self.load(0.0).sum() if fo.mass is not None else 0.0
+            return p - (one @ (self.A @ p) + one @ self.f + extra) / (one @ (self.A @ one))
         if self.gradC is None:
             return np.zeros(self.free.size)
-        one = np.ones(self.ndofs)
         return -(one @ self.f) / (one @ (self.A @ one)) * one
 
-    def constraint(self, P):
-        """1ᵀ(A p + f) per state (Γ < ∞): the hidden constraint, zero on the exact manifold."""
+    def constraint(self, P, t=None):
+        """1ᵀ(A p + f + f_q) per state (Γ < ∞): the hidden constraint, zero on the exact manifold."""
         Pf = self.full(np.atleast_2d(P))
-        return Pf @ np.asarray(self.A.sum(axis=0)).ravel() + self.f.sum()
+        C = Pf @ np.asarray(self.A.sum(axis=0)).ravel() + self.f.sum()
+        if t is not None and hasattr(self, "_Bq"):
+            C = C + np.array([self.load(ti).sum() for ti in np.atleast_1d(t)])
+        return C
 
     def steady(self):
         fr = self.free
@@ -153,20 +193,24 @@ class FEMMOLSystem:
 
 
 def solve_dynamic(scene, n, degree=2, rtol=1e-8, atol=None, name="fem"):
+    check_forcing(scene, name)
     t0 = time.perf_counter()
     nodes = layer_grid(scene, n, graded=True)
     sysm = FEMMOLSystem(scene, nodes, degree)
     p0 = sysm.consistent_start()
     atol = 1e-3 * rtol * max(abs(scene.Y), 1e-300) if atol is None else atol
     t1 = time.perf_counter()
-    res = integrate_affine(sysm.L, sysm.b, p0, scene.t_end, rtol, atol, p_inf=sysm.steady(), name=f"{name} (method of lines)")
+    res = integrate_affine(sysm.L, sysm.b, p0, scene.t_end, rtol, atol, p_inf=sysm.steady(),
+                           source=sysm.source if hasattr(sysm, "_Bq") else None, name=f"{name} (method of lines)")
     t2 = time.perf_counter()
     if sysm.gradC is not None:
-        drift = float(np.max(np.abs(sysm.constraint(res.y.T)))) / max(float(np.abs(sysm.f).sum()), 1e-300)
-        start = f"consistent uniform p0 = {p0[0]:.6g} (u = 0)"
+        drift = float(np.max(np.abs(sysm.constraint(res.y.T, res.t)))) / max(float(np.abs(sysm.f).sum()), 1e-300)
+        start = (f"consistent uniform p0 = {p0[0]:.6g} (u = 0)" if not scene.forced
+                 else "prescribed p(r, 0), interpolated and shifted onto the constraint")
     else:
         drift = 0.0                                    # no algebraic constraint left in the ODE
-        start = "p0 = 0 (Γ = ∞: regular ODE, the fast mode carries the initial layer)"
+        start = ("p0 = 0 (Γ = ∞: regular ODE, the fast mode carries the initial layer)" if not scene.forced
+                 else "prescribed p(r, 0), interpolated")
     return DynamicSolution(scene=scene, backend=name, system=sysm, ode=res, steady=res.p_inf,
                            resolution={"elements": int(nodes.size - 1), "degree": degree, "n": n,
                                        "rtol": rtol, "atol": atol, "unknowns": int(p0.size)},

@@ -12,7 +12,23 @@ import numpy as np
 
 from .newton import ConvergenceError
 
-__all__ = ["integrate_affine", "AffineTrajectory"]
+__all__ = ["integrate_affine", "AffineTrajectory", "check_forcing", "GAUSS3"]
+
+#: 3-point Gauss–Legendre on [0, 1] (cell integrals of manufactured sources)
+GAUSS3 = ((1 - np.sqrt(3 / 5)) / 2, 0.5, (1 + np.sqrt(3 / 5)) / 2), (5 / 18, 8 / 18, 5 / 18)
+
+
+def check_forcing(scene, backend):
+    """The exact elimination of u needs no body force and homogeneous outer data."""
+    from edema_verify.backends.base import Unsupported
+    fo = scene.forcing
+    if fo is None:
+        return
+    if fo.momentum is not None or fo.u_outer != 0.0 or fo.p_outer != 0.0:
+        raise Unsupported(f"backend {backend!r}: dynamic scenes accept only a mass forcing (with mass_rate) "
+                          "and homogeneous outer data; the exact elimination of u needs no body force")
+    if fo.mass is not None and fo.mass_rate is None:
+        raise Unsupported(f"backend {backend!r}: a dynamic mass forcing needs its time derivative (mass_rate)")
 
 
 class _Shifted:
@@ -36,12 +52,14 @@ class AffineTrajectory:
         self.message = res.message
 
 
-def integrate_affine(L, b, p0, t_end, rtol, atol, p_inf=None, name="method of lines"):
-    """Integrate ṗ = L p + b from p0 on [0, t_end]; raises ConvergenceError on failure."""
+def integrate_affine(L, b, p0, t_end, rtol, atol, p_inf=None, source=None, name="method of lines"):
+    """Integrate ṗ = L p + b (+ source(t), a manufactured forcing) from p0 on [0, t_end];
+    raises ConvergenceError on failure."""
     from scipy.integrate import solve_ivp
     if p_inf is None:
         p_inf = np.linalg.solve(L, -b)
-    res = solve_ivp(lambda t, d: L @ d, (0.0, float(t_end)), np.asarray(p0) - p_inf, method="BDF", jac=L,
+    rhs = (lambda t, d: L @ d) if source is None else (lambda t, d: L @ d + source(t))
+    res = solve_ivp(rhs, (0.0, float(t_end)), np.asarray(p0) - p_inf, method="BDF", jac=L,
                     rtol=rtol, atol=atol, dense_output=True)
     if not res.success:
         raise ConvergenceError(f"{name}: BDF failed: {res.message}")

@@ -45,10 +45,16 @@ class Forcing:
     u_outer: float = 0.0
     p_outer: float = 0.0
     name: str = "manufactured"
+    mass_rate: Optional[Callable] = None      # ∂t of ``mass`` (dynamic scenes: keeps the hidden constraint)
+    p_initial: Optional[Callable] = None      # p(R, 0) of a dynamic scene (default: the consistent uniform state)
 
     def q(self, R, Lp, t=0.0):
         R = np.asarray(R, dtype=float)
         return np.zeros_like(R) if self.mass is None else np.asarray(self.mass(R, Lp, t)) + 0 * R
+
+    def q_rate(self, R, Lp, t=0.0):
+        R = np.asarray(R, dtype=float)
+        return np.zeros_like(R) if self.mass_rate is None else np.asarray(self.mass_rate(R, Lp, t)) + 0 * R
 
     def b(self, R, t=0.0):
         R = np.asarray(R, dtype=float)
@@ -168,10 +174,12 @@ class Scene:
             return self
         fo = self.forcing
         if fo is not None:
-            m, b = fo.mass, fo.momentum
+            m, b, mr, p0 = fo.mass, fo.momentum, fo.mass_rate, fo.p_initial
             fo = Forcing(mass=None if m is None else (lambda R, Lp, t, m=m: theta * m(R, Lp, t)),
                          momentum=None if b is None else (lambda R, t, b=b: theta * b(R, t)),
-                         u_outer=theta * fo.u_outer, p_outer=theta * fo.p_outer, name=fo.name)
+                         u_outer=theta * fo.u_outer, p_outer=theta * fo.p_outer, name=fo.name,
+                         mass_rate=None if mr is None else (lambda R, Lp, t, mr=mr: theta * mr(R, Lp, t)),
+                         p_initial=None if p0 is None else (lambda R, p0=p0: theta * p0(R)))
         return dataclasses.replace(self, Y=theta * self.Y, forcing=fo)
 
     def params(self) -> dict:

@@ -24,7 +24,8 @@ import numpy as np
 
 from .norms import field_scale, fit_order, pairwise_orders, weighted_l2
 
-__all__ = ["Study", "convergence_study", "SEQUENCES", "select_asymptotic", "resolutions", "exponential_rate"]
+__all__ = ["Study", "convergence_study", "SEQUENCES", "select_asymptotic", "resolutions", "exponential_rate",
+           "supported_pairs", "time_convergence_study", "TimeStudy"]
 
 PROBE = np.linspace(0.0, 1.0, 20001)
 
@@ -63,12 +64,16 @@ class Study:
     used: dict = field(default_factory=dict)         # (field, norm) -> indices used in the fit
     expected: dict = field(default_factory=dict)     # norm -> theoretical order
     kind: str = "algebraic"                          # or "exponential": orders are decades per point
+    expected_by_field: dict = field(default_factory=dict)   # (field, norm) -> theoretical order
+
+    def expected_order(self, fld, norm):
+        return self.expected_by_field.get((fld, norm), self.expected.get(norm))
 
     def table_rows(self):
         rows = []
         for (fld, norm), errs in self.errors.items():
             rows.append({"backend": self.backend, "case": self.case, "field": fld, "norm": norm,
-                         "expected": ("exponential" if self.kind == "exponential" else self.expected.get(norm)),
+                         "expected": ("exponential" if self.kind == "exponential" else self.expected_order(fld, norm)),
                          "observed": self.orders.get((fld, norm)),
                          "points_used": len(self.used.get((fld, norm), [])),
                          "pairwise": self.pairwise.get((fld, norm)), "errors": errs})
@@ -89,33 +94,57 @@ def select_asymptotic(h, err, scale, tol=0.2):
     return idx[start:]
 
 
+#: dynamic studies: errors are the worst over these times; the integrator's
+#: rtol is far below the spatial error so that only space is refined
+DYNAMIC_TIMES = np.array([0.25, 0.5, 1.0])
+DYNAMIC_RTOL = 1e-11
+DYNAMIC_SEQUENCES = {"fem": (5, range(0, 5))}          # default (10, levels 0..4)
+
+
+def _errors_into(errors, g, exact, norms):
+    """Append the errors of evaluation g against exact (rows = times, worst row kept)."""
+    for f in ("p", "u"):
+        d = np.atleast_2d(g[f] - exact[f])
+        dd = np.atleast_2d(g["d" + f] - exact["d" + f])
+        for nm in norms:
+            if nm == "max":
+                v = np.max(np.abs(d))
+            elif nm == "L2":
+                v = max(weighted_l2(PROBE, row) for row in d)
+            else:
+                v = max(weighted_l2(PROBE, row) for row in dd)
+            errors[(f, nm)].append(float(v))
+
+
 def convergence_study(backend_name: str, case_name: str, *, n0=None, levels=None) -> Study:
+    """Space refinement on a manufactured case (steady, or dynamic at fixed tight rtol)."""
     from .api import get_backend
-    from .manufactured.cases import case
+    from .manufactured import cases
     be = get_backend(backend_name)
-    c = case(case_name)
+    dynamic = case_name in cases.dynamic_names()
+    c = cases.dynamic_case(case_name) if dynamic else cases.case(case_name)
+    be.check(c.scene)
     kind = getattr(be, "convergence", "algebraic")
-    exact = c.exact(PROBE)
-    norms = [k for k in ("max", "L2", "H1") if k in be.orders] or ["max", "L2"]
+    exact = c.exact(PROBE, DYNAMIC_TIMES) if dynamic else c.exact(PROBE)
+    declared = be.dynamic_orders if dynamic else {f: be.orders for f in ("p", "u")}
+    norms = [k for k in ("max", "L2", "H1") if k in declared["p"]] or ["max", "L2"]
     errors = {(f, nm): [] for f in ("p", "u") for nm in norms}
     h, times, prev = [], [], None
-    for base, L in resolutions(backend_name, n0, levels):
+    base0, lev0 = DYNAMIC_SEQUENCES.get(backend_name, (10, range(0, 5)))
+    seq = ([(n0 or base0, L) for L in (levels if levels is not None else lev0)]
+           if dynamic else resolutions(backend_name, n0, levels))
+    for base, L in seq:
         t0 = time.perf_counter()
-        sol = prev = be.solve(c.scene, n=base, level=L, guess=prev)
+        if dynamic:
+            sol = be.solve(c.scene, n=base, level=L, rtol=DYNAMIC_RTOL)
+        else:
+            sol = prev = be.solve(c.scene, n=base, level=L, guess=prev)
         times.append(time.perf_counter() - t0)
         h.append(1.0 / (base * 2 ** L))
-        g = sol.eval(PROBE)
-        for f in ("p", "u"):
-            d = g[f] - exact[f]
-            for nm in norms:
-                if nm == "max":
-                    errors[(f, nm)].append(float(np.max(np.abs(d))))
-                elif nm == "L2":
-                    errors[(f, nm)].append(weighted_l2(PROBE, d))
-                else:
-                    errors[(f, nm)].append(weighted_l2(PROBE, g["d" + f] - exact["d" + f]))
+        _errors_into(errors, sol.eval(PROBE, DYNAMIC_TIMES) if dynamic else sol.eval(PROBE), exact, norms)
     st = Study(backend=backend_name, case=case_name, h=h, errors=errors, times=times,
-               expected={nm: be.orders.get(nm) for nm in norms}, kind=kind)
+               expected={nm: be.orders.get(nm) for nm in norms}, kind=kind,
+               expected_by_field={(f, nm): declared[f].get(nm) for f in ("p", "u") for nm in norms})
     for key, errs in errors.items():
         scale = field_scale(exact[key[0]], exact["p"])
         if kind == "exponential":
@@ -127,3 +156,46 @@ def convergence_study(backend_name: str, case_name: str, *, n0=None, levels=None
         st.pairwise[key] = pairwise_orders(h, errs) if min(errs) > 0 else []
         st.orders[key] = (fit_order(np.asarray(h)[use], np.asarray(errs)[use]) if len(use) >= 4 else None)
     return st
+
+
+def supported_pairs():
+    """(backend, manufactured case) for every registered backend and every case it serves."""
+    from .api import backend_names, get_backend
+    from .manufactured import cases
+    pairs = []
+    for b in backend_names():
+        be = get_backend(b)
+        pairs += [(b, name) for name in cases.names()]
+        if ("small", "dynamic") in be.serves:
+            pairs += [(b, name) for name in cases.dynamic_names()]
+    return pairs
+
+
+@dataclass
+class TimeStudy:
+    backend: str
+    case: str
+    n: int
+    rows: list                   # rtol, time_error, total_error, wall_s, steps
+
+
+def time_convergence_study(backend_name: str, case_name: str, *, n=80, rtols=(1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9),
+                           reference_rtol=1e-12) -> TimeStudy:
+    """Integrator tolerance against error on a fixed grid: the time error is measured
+    against the same grid at ``reference_rtol`` (space error cancels), the total
+    error against the manufactured solution; wall time is the solve's own."""
+    from .api import get_backend
+    from .manufactured import cases
+    be = get_backend(backend_name)
+    c = cases.dynamic_case(case_name)
+    ref = be.solve(c.scene, n=n, rtol=reference_rtol).eval(PROBE, DYNAMIC_TIMES)
+    exact = c.exact(PROBE, DYNAMIC_TIMES)
+    scale = max(field_scale(exact[k], exact["p"]) for k in ("p",))
+    rows = []
+    for rtol in rtols:
+        s = be.solve(c.scene, n=n, rtol=rtol)
+        g = s.eval(PROBE, DYNAMIC_TIMES)
+        rows.append({"rtol": rtol, "time_error": float(np.max(np.abs(g["p"] - ref["p"]))) / scale,
+                     "total_error": float(np.max(np.abs(g["p"] - exact["p"]))) / scale,
+                     "wall_s": s.wall_time, "steps": s.diagnostics["steps"]})
+    return TimeStudy(backend=backend_name, case=case_name, n=n, rows=rows)

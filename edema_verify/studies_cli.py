@@ -49,34 +49,46 @@ def _convergence(args):
     from .report import _conv_plot
     from .studies import convergence_study
     from .cli import jsonable
+    from .studies import supported_pairs
     backends = args.backend or backend_names()
-    cases = args.scene or names()
     for b in backends:
         get_backend(b)
-    tmp = args.out + ".partial"
-    os.makedirs(tmp, exist_ok=True)
-    rows = []
-    for b in backends:
-        for c in cases:
+    pairs = [(b, c) for b, c in supported_pairs() if b in backends and (not args.scene or c in args.scene)]
+    if args.scene:
+        from .manufactured.cases import dynamic_names
+        from .scene import ValidationError
+        bad = [c for c in args.scene if c not in names() + dynamic_names()]
+        if bad:
+            raise ValidationError(f"manufactured case must be one of {', '.join(names() + dynamic_names())}, got {bad[0]!r}")
+    import shutil
+    import tempfile
+    out = os.path.abspath(args.out)
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    tmp = tempfile.mkdtemp(prefix=".convergence-", dir=os.path.dirname(out))
+    try:
+        rows = []
+        for b, c in pairs:
             print(f"[convergence] {b} on {c}", file=sys.stderr, flush=True)
             st = convergence_study(b, c)
             _conv_plot(st, os.path.join(tmp, f"conv_{b}_{c}.png"))
             rows += st.table_rows()
-    with open(os.path.join(tmp, "convergence.json"), "w") as fh:
-        json.dump(jsonable(rows), fh)
-    lines = ["| backend | case | field | norm | expected | observed | points |", "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        obs = "—" if r["observed"] is None else f"{r['observed']:.3f}"
-        exp = r["expected"] if isinstance(r["expected"], str) else f"{r['expected']:g}"
-        if r["expected"] == "exponential" and r["observed"] is not None:
-            obs += " decades/point"
-        lines.append(f"| {r['backend']} | {r['case']} | {r['field']} | {r['norm']} | {exp} | {obs} | {r['points_used']} |")
-    with open(os.path.join(tmp, "convergence.md"), "w") as fh:
-        fh.write("\n".join(lines) + "\n")
-    if os.path.exists(args.out):
-        import shutil
-        shutil.rmtree(args.out)
-    os.replace(tmp, args.out)
+        with open(os.path.join(tmp, "convergence.json"), "w") as fh:
+            json.dump(jsonable(rows), fh)
+        lines = ["| backend | case | field | norm | expected | observed | points |", "|---|---|---|---|---|---|---|"]
+        for r in rows:
+            obs = "—" if r["observed"] is None else f"{r['observed']:.3f}"
+            exp = r["expected"] if isinstance(r["expected"], str) else f"{r['expected']:g}"
+            if r["expected"] == "exponential" and r["observed"] is not None:
+                obs += " decades/point"
+            lines.append(f"| {r['backend']} | {r['case']} | {r['field']} | {r['norm']} | {exp} | {obs} | {r['points_used']} |")
+        with open(os.path.join(tmp, "convergence.md"), "w") as fh:
+            fh.write("\n".join(lines) + "\n")
+        if os.path.exists(out):
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)          # nothing half-written is left
+        raise
     if args.json:
         print(json.dumps(jsonable(rows)))
     else:

@@ -18,7 +18,7 @@ import sympy as sp
 from edema_verify.scene import Forcing, Scene
 
 from . import symbolic
-from .symbolic import R
+from .symbolic import R, T
 
 
 @dataclass(frozen=True)
@@ -75,3 +75,62 @@ def case(name: str) -> Case:
 
 def names():
     return list(SPECS)
+
+
+# ---- dynamic small-strain cases -------------------------------------------------
+@dataclass(frozen=True)
+class DynamicCase:
+    name: str
+    scene: Scene
+    u: object           # sympy expressions in R and t
+    p: object
+
+    @functools.cached_property
+    def _exact(self):
+        return tuple(symbolic.lambdify_dynamic(e) for e in
+                     (self.u, self.p, sp.diff(self.u, R), sp.diff(self.p, R)))
+
+    def exact(self, Rv, t):
+        """dict u, du, p, dp of shape (len(t), len(R))."""
+        Rv = np.atleast_1d(np.asarray(Rv, dtype=float))
+        tv = np.atleast_1d(np.asarray(t, dtype=float))
+        fu, fp, dfu, dfp = self._exact
+        out = {k: np.array([f(Rv, 0.0, ti) + 0 * Rv for ti in tv]) for k, f in
+               (("u", fu), ("p", fp), ("du", dfu), ("dp", dfp))}
+        return out
+
+
+# p satisfies the homogeneous outer condition (Γ = ∞: p(1) = 0; Γ = 2: −p′(1) = 2 p(1)),
+# varies in time on the scale of t_end and is not separable in R and t.
+P_DIR = (sp.cos(sp.pi * R / 2) * (sp.Rational(2, 5) + sp.Rational(3, 10) * sp.sin(3 * T))
+         + sp.Rational(1, 10) * (1 - R ** 4) * sp.exp(-T))
+P_ROB = ((1 - R ** 2 / 2) * (sp.Rational(2, 5) + sp.Rational(3, 10) * sp.sin(3 * T))
+         + sp.Rational(1, 20) * (R ** 4 - 3) * sp.exp(-T))
+
+DYNAMIC_SPECS = {
+    # name: (edges, Lp, gamma, p)
+    "dynamic-dirichlet": ((), (2.0,), math.inf, P_DIR),
+    "dynamic-robin-jump": ((0.2,), (10.0, 0.1), 2.0, P_ROB),
+}
+T_END = 1.0
+
+
+@functools.lru_cache(maxsize=None)
+def dynamic_case(name: str) -> DynamicCase:
+    from edema_verify.scene import ValidationError
+    if name not in DYNAMIC_SPECS:
+        raise ValidationError(f"dynamic manufactured case must be one of {', '.join(DYNAMIC_SPECS)}, got {name!r}")
+    edges, Lp, G, p = DYNAMIC_SPECS[name]
+    u, _ = symbolic.dynamic_fields(p, LAM, MU)
+    q, qdot = symbolic.dynamic_forcing(p, LAM, MU, Y)
+    fp0 = sp.lambdify(R, p.subs(T, 0), "numpy")
+    fo = Forcing(mass=symbolic.lambdify_dynamic(q), mass_rate=symbolic.lambdify_dynamic(qdot),
+                 p_initial=lambda Rv: fp0(np.asarray(Rv, dtype=float)) + 0.0 * np.asarray(Rv, dtype=float),
+                 name=name)
+    sc = Scene(name=name, kinematics="small", regime="dynamic", edges=edges, Lp=Lp, Y=Y, gamma=G,
+               lam=LAM, mu=MU, t_end=T_END, forcing=fo)
+    return DynamicCase(name=name, scene=sc, u=u, p=p)
+
+
+def dynamic_names():
+    return list(DYNAMIC_SPECS)

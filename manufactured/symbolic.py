@@ -21,6 +21,7 @@ import sympy as sp
 from edema_verify import physics
 
 R, LP = sp.symbols("R L_p", positive=True)
+T = sp.symbols("t", nonnegative=True)
 
 
 def forcing_expressions(u, p, kinematics, lam, mu, Y):
@@ -94,3 +95,55 @@ def lambdify_forcing(q, b):
         pos = Rv > 0
         return np.where(pos, fb(np.where(pos, Rv, 1.0)), b0)
     return mass, momentum
+
+
+# ---- dynamic small strain (Appendix A) ---------------------------------------
+def dynamic_fields(p, lam, mu):
+    """u(R, t) and e(R, t) that satisfy (A.10) with u(1) = 0 exactly for a chosen p(R, t):
+    M e − p = c(t), c = −3 ∫₀¹ R² p dR, u = R⁻² ∫₀^R s² e ds (no body force needed)."""
+    M = lam + 2 * mu
+    s = sp.symbols("s", positive=True)
+    c = -3 * sp.integrate(R ** 2 * p, (R, 0, 1))
+    e = (p + c) / M
+    u = sp.integrate((s ** 2 * e.subs(R, s)), (s, 0, R)) / R ** 2
+    return u, e
+
+
+def dynamic_forcing(p, lam, mu, Y):
+    """Mass forcing q(R, Lp, t) = ∂t e − R⁻² (R² p′)′ − Lp (Y − p) and its rate ∂t q."""
+    _, e = dynamic_fields(p, lam, mu)
+    q = sp.diff(e, T) - sp.diff(R ** 2 * sp.diff(p, R), R) / R ** 2 - LP * (Y - p)
+    return q, sp.diff(q, T)
+
+
+def check_dynamic(u, p, q, lam, mu, Y, Lps=(0.1, 10.0), times=(0.0, 0.3, 1.7), digits=50) -> float:
+    """Largest residual of (A.10), (A.11) (written out from the paper) and u(1) = 0."""
+    import mpmath
+    e = sp.diff(R ** 2 * u, R) / R ** 2
+    mass = sp.diff(e, T) - sp.diff(R ** 2 * sp.diff(p, R), R) / R ** 2 - LP * (Y - p) - q   # (A.11)
+    mom = (lam + 2 * mu) * sp.diff(e, R) - sp.diff(p, R)                                      # (A.10)
+    worst = 0.0
+    with mpmath.workdps(digits):
+        fns = [sp.lambdify((R, LP, T), expr, "mpmath") for expr in (mass, mom)]
+        fu1 = sp.lambdify((T,), u.subs(R, 1), "mpmath")
+        for tt in times:
+            worst = max(worst, float(abs(fu1(mpmath.mpf(tt)))))
+            for k in range(1, 21):
+                x = mpmath.mpf(k) / 20
+                for Lp in Lps:
+                    for fn in fns:
+                        worst = max(worst, float(abs(fn(x, mpmath.mpf(Lp), mpmath.mpf(tt)))))
+    return worst
+
+
+def lambdify_dynamic(expr):
+    """numpy callable f(R, Lp, t) of an expression with a removable singularity at R = 0."""
+    import numpy as np
+    f = sp.lambdify((R, LP, T), expr, "numpy")
+    f0 = sp.lambdify((LP, T), sp.limit(expr, R, 0), "numpy")
+
+    def fn(Rv, Lp, t):
+        Rv = np.asarray(Rv, dtype=float)
+        pos = Rv > 0
+        return np.where(pos, f(np.where(pos, Rv, 1.0), Lp, t), f0(Lp, t) + 0.0 * Rv)
+    return fn

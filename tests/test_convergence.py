@@ -3,7 +3,8 @@
 Expected orders are read from each backend's ``orders`` (declared next to its
 code): fd 2 (max, L2); fem P1 2 (L2) / 1 (H1); fem P2 3 (max, L2) / 2 (H1);
 collocation 4 (max). Tolerance ±0.15, at least 4 asymptotic refinements.
-Backends that declare exponential convergence (spectral) must gain at least a
+Dynamic cases read ``dynamic_orders`` (per field: u = r⁻² ∫ s² e ds is one
+order better than p in fem P2). Backends that declare exponential convergence (spectral) must gain at least a
 half a decade per added point, falling at every refinement, down to 1e-12.
 """
 import numpy as np
@@ -11,13 +12,12 @@ import pytest
 
 from edema_verify.api import backend_names, get_backend
 from edema_verify.manufactured.cases import names
-from edema_verify.studies import convergence_study
+from edema_verify.studies import convergence_study, supported_pairs, time_convergence_study
 
 pytestmark = [pytest.mark.convergence, pytest.mark.filterwarnings("ignore::UserWarning")]
 
 
-@pytest.mark.parametrize("case", names())
-@pytest.mark.parametrize("backend", backend_names())
+@pytest.mark.parametrize("backend,case", supported_pairs())
 def test_observed_orders(backend, case):
     st = convergence_study(backend, case)
     be = get_backend(backend)
@@ -25,7 +25,7 @@ def test_observed_orders(backend, case):
         _check_exponential(st)
         return
     for (fld, norm), order in st.orders.items():
-        expected = be.orders[norm]
+        expected = st.expected_order(fld, norm)
         assert order is not None and len(st.used[(fld, norm)]) >= 4, \
             f"{backend}/{case}: too few asymptotic points for {fld} {norm}: {st.errors[(fld, norm)]}"
         assert abs(order - expected) <= 0.15, \
@@ -80,3 +80,25 @@ def test_asymptotic_selection_drops_preasymptotic_and_roundoff():
     err = [1e-1, 9e-2, 2.25e-2, 5.6e-3, 1.4e-3, 3.5e-4, 1e-20]
     use = select_asymptotic(h, err, 1.0)
     assert use == [1, 2, 3, 4, 5]
+
+
+@pytest.mark.parametrize("backend", ["fd", "fem"])
+def test_time_error_is_controlled_by_rtol(backend):
+    """Fixed grid, rtol refined: the time error (against rtol = 1e-12 on the same
+    grid) falls with rtol and stays within 100 × rtol of the solution's scale."""
+    st = time_convergence_study(backend, "dynamic-robin-jump", n=40, rtols=(1e-4, 1e-6, 1e-8))
+    errs = [r["time_error"] for r in st.rows]
+    for r in st.rows:
+        assert r["time_error"] <= 100 * r["rtol"], st.rows
+    assert errs[0] > errs[1] > errs[2], st.rows
+    slope = np.polyfit(np.log10([r["rtol"] for r in st.rows]), np.log10(errs), 1)[0]
+    assert slope > 0.7, f"time error against rtol slope {slope:.2f}"
+
+
+def test_dynamic_manufactured_forcing_satisfies_paper_equations():
+    from edema_verify.manufactured import cases, symbolic
+    for name in cases.dynamic_names():
+        c = cases.dynamic_case(name)
+        q, _ = symbolic.dynamic_forcing(c.p, c.scene.lam, c.scene.mu, c.scene.Y)
+        assert symbolic.check_dynamic(c.u, c.p, q, c.scene.lam, c.scene.mu, c.scene.Y) < 1e-12
+        assert symbolic.check_dynamic(c.u, c.p, 1.001 * q, c.scene.lam, c.scene.mu, c.scene.Y) > 1e-6

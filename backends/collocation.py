@@ -151,8 +151,8 @@ class CollocationBackend(Backend):
     time_budget = 30.0   # seconds per solve: a hard case fails loudly instead of grinding
     _deadline = math.inf
 
-    def solve(self, scene, n=None, tol=None, **options):
-        self._deadline = time.perf_counter() + self.time_budget
+    def solve(self, scene, n=None, tol=None, time_budget=None, **options):
+        self._deadline = time.perf_counter() + (self.time_budget if time_budget is None else float(time_budget))
         try:
             return super().solve(scene, n=n, tol=tol, **options)
         finally:

@@ -21,9 +21,10 @@ The Jacobian is assembled analytically from :mod:`edema_verify.physics`
 derivatives as dense blocks (Taylor-tested); the shared Newton and load
 continuation solve it. ``--tol`` chooses N per piece by the plateau rule on
 the Chebyshev coefficients of u and p: N grows until the envelope of the
-trailing sixth of the coefficients, relative to the field scale, is ≤ tol;
-that envelope is the reported error estimate. If the coefficients level off
-(rounding plateau) above tol, the solve fails loudly.
+trailing sixth of the coefficients, relative to the field scale, is ≤ tol,
+and so is the change from the previous N (the larger of the two is the
+reported estimate). If both level off (rounding plateau) above tol, the solve
+fails loudly.
 """
 from __future__ import annotations
 
@@ -37,12 +38,12 @@ from edema_verify.newton import ConvergenceError, solve_nonlinear
 from edema_verify.norms import field_scale
 from edema_verify.solution import Solution
 
-from .base import Backend
+from .base import Backend, compare_points, field_differences
 
 __all__ = ["SpectralBackend", "SpectralSystem", "pieces", "cheb", "cheb_coefficients"]
 
 STIFF = 16.0            # √Lp · width above which a layer is split
-N_MAX = 512             # points per piece before giving up
+N_MAX = 256             # points per piece before giving up
 
 
 def cheb(N):
@@ -375,25 +376,48 @@ class SpectralBackend(Backend):
                                      "piece_edges": [pc[0] for pc in pcs] + [1.0]})
 
     def _solve_tol(self, scene, tol, n0=None, **newton_opts):
-        """Grow N until the coefficient tails of u and p are ≤ tol (relative)."""
+        """Grow N (×1.5) until both the coefficient tails of u and p and the change
+        from the previous N (relative, per field) are ≤ tol. The change bounds the
+        previous solution's error, so it is a conservative estimate for the
+        accepted one; the tail alone can miss error that p's equation passes to a
+        much smaller u (u ≈ (p − p̄)/M when Γ̄ → 0)."""
         N = int(n0 or self.tol_n)
         sol, history = None, []
         setup = solve = 0.0
         while True:
-            sol = self._solve_points(scene, N, guess=sol, **newton_opts)
+            prev = sol
+            try:
+                sol = self._solve_points(scene, N, guess=prev, **newton_opts)
+            except ConvergenceError as exc:
+                # an under-resolved polynomial can have no nearby discrete solution: refine
+                # (cold start) until one converges, then carry on from there
+                if prev is not None or N >= N_MAX or len(history) >= 3:
+                    raise
+                history.append((N, math.inf, math.inf))
+                sol, N = None, int(math.ceil(1.5 * N / 2.0) * 2)
+                continue
             setup += sol.setup_time
             solve += sol.solve_time
             tl = sol.diagnostics["coefficient_tail"]
             rel = max(tl["u_rel"], tl["p_rel"])
-            history.append((N, rel))
-            if rel <= tol:
-                sol.error_estimate = {"p": tl["p"], "u": tl["u"], "relative": rel, "method": "chebyshev tail"}
+            change = math.inf
+            if prev is not None:
+                pts = compare_points(sol)
+                d = field_differences(prev, sol, pts)
+                ev = sol.eval(pts)
+                change = max(d[k] / field_scale(ev[k], ev["p"]) for k in ("p", "u"))
+            est = max(rel, change)
+            history.append((N, rel, change))
+            if est <= tol:
+                sol.error_estimate = {"p": max(tl["p"], d["p"]), "u": max(tl["u"], d["u"]), "relative": est,
+                                      "method": "chebyshev tail and change from the previous N"}
                 sol.setup_time, sol.solve_time = setup, solve
                 sol.diagnostics["resolution_history"] = history
                 return sol
-            plateau = len(history) >= 3 and history[-1][1] > 0.25 * history[-3][1]
+            plateau = len(history) >= 3 and min(history[-1][1:]) > 0.25 * min(history[-3][1:]) and \
+                history[-1][2] > 0.25 * history[-3][2]
             if plateau or N >= N_MAX:
-                why = "coefficients level off (rounding plateau)" if plateau else f"N reached {N_MAX}"
-                raise ConvergenceError(f"spectral: tolerance {tol:g} not reached: {why}; "
-                                       f"tail by N {', '.join(f'{n}:{r:.1e}' for n, r in history)}")
+                why = "the solution stopped improving (rounding plateau)" if plateau else f"N reached {N_MAX}"
+                raise ConvergenceError(f"spectral: tolerance {tol:g} not reached: {why}; (N, tail, change): "
+                                       + ", ".join(f"({n}, {r:.1e}, {c:.1e})" for n, r, c in history))
             N = int(math.ceil(1.5 * N / 2.0) * 2)

@@ -5,7 +5,8 @@ step λ is accepted when the simplified Newton correction at x + λ dx, computed
 with the same LU factors, satisfies ‖dx̄‖ ≤ (1 − λ/4) ‖dx‖. Convergence needs
 both a small full step, ‖dx‖∞ ≤ xtol (1 + ‖x‖∞), and a small normwise
 backward error ‖F(x)‖∞ / (‖Jac‖∞ ‖x‖∞ + ‖F(0)‖∞) ≤ ftol (≤ 1e3 ftol when the
-step has stagnated at rounding level, where no iteration can reduce it). Anything else
+step has stagnated at rounding level, where no iteration can reduce it; or a residual
+in the subnormal range, e.g. Ȳ = 5e-324). Anything else
 raises :class:`ConvergenceError`; nothing is returned quietly.
 """
 from __future__ import annotations
@@ -58,7 +59,9 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
         step = ndx / (1.0 + float(np.max(np.abs(x))))
         history.append((berr, step))
         # converged; or stagnated at rounding (a full step changes nothing) with a small residual
-        if step <= xtol and (berr <= ftol or (step <= 1e3 * np.finfo(float).eps and berr <= 1e3 * ftol)):
+        underflow = float(np.max(np.abs(Fx))) <= 1e3 * np.finfo(float).tiny      # loads below normal range
+        if step <= xtol and (berr <= ftol or underflow or
+                             (step <= 1e3 * np.finfo(float).eps and berr <= 1e3 * ftol)):
             return NewtonResult(x + dx, it, berr, step, history)
         lam = 1.0
         while True:

@@ -16,10 +16,8 @@ import json
 import math
 import os
 import platform
-import shutil
 import statistics
 import sys
-import tempfile
 import time
 import warnings
 
@@ -33,11 +31,16 @@ GAMMAS_FIG3 = [0.01, 0.1, 1.0, 10.0, 100.0]
 BACKEND_TOLS = {"fd": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8], "fem": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9],
                 "fem-p1": [1e-4, 1e-5, 1e-6, 1e-7], "collocation": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9],
                 "spectral": [1e-4, 1e-6, 1e-8, 1e-10, 1e-12]}
+#: fixed-resolution families (spectral's --tol lands far below tol: its estimate is conservative)
+BACKEND_NS = {"spectral": [6, 8, 10, 12, 16, 20]}
 R_PLOT = np.linspace(0.0, 1.0, 801)
 
 
+_T0 = [time.perf_counter()]
+
+
 def _log(msg):
-    print(f"[report] {msg}", file=sys.stderr, flush=True)
+    print(f"[report {time.perf_counter() - _T0[0]:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
 
 def _reference(scene):
@@ -86,7 +89,8 @@ def _fig3_task(gamma, kinematics):
 
 
 def _dyn_task(Lp, n):
-    """fd method of lines and the Laplace reference for one constant Lp̄ (Γ̄ = ∞)."""
+    """fd and fem (P2, 100 elements) method of lines and the Laplace reference for one
+    constant Lp̄ (Γ̄ = ∞)."""
     from .api import solve
     from .exact import LaplaceReference
     t_end = min(5.0, 50.0 / Lp)
@@ -95,7 +99,9 @@ def _dyn_task(Lp, n):
     t = np.concatenate([np.logspace(-5, np.log10(t_end), 60)])
     p0, e0 = sol.centre(t)
     tc = np.logspace(-4, np.log10(min(1.0, t_end)), 6)
+    fem = solve(named_scene("fig5", Lp=Lp, t_end=t_end), "fem", n=100)
     return {"Lp": Lp, "t": t.tolist(), "e0": e0.tolist(), "p0": p0.tolist(), "t_ss": sol.t_ss(),
+            "t_ss_fem": fem.t_ss(), "e0_fem": fem.centre(t)[1].tolist(),
             "t_ss_exact": ref.t_ss(), "t_check": tc.tolist(), "e0_exact": ref.e0(tc).tolist(),
             "e0_check": sol.centre(tc)[1].tolist(), "steps": sol.diagnostics["steps"],
             "early_exact": (ref.e0(np.array([1e-7, 1e-6, 1e-5])) / (Lp * np.array([1e-7, 1e-6, 1e-5]))).tolist()}
@@ -130,6 +136,65 @@ def _map(executor, fn, *iterables):
     return list(executor.map(fn, *iterables))
 
 
+# ---- dynamics: comparison, work-precision, time error ---------------------------
+DYN_TIMES = np.array([1e-3, 1e-2, 0.1, 1.0])
+DYN_SETTINGS = {"fd": [50, 100, 200, 400], "fem-p1": [25, 50, 100, 200, 400], "fem": [12, 25, 50, 100, 200]}
+
+
+def _dynamic_comparison():
+    """fd, fem and (Γ̄ = ∞, constant Lp̄) the Laplace reference, at matched fine settings."""
+    from .api import solve
+    from .exact import LaplaceReference
+    rows = []
+    sc = named_scene("fig5", Lp=1.0, t_end=1.0)
+    ref = LaplaceReference(1.0)
+    cen = {"exact": (ref.p0(DYN_TIMES), ref.e0(DYN_TIMES))}
+    sols = {"fd": solve(sc, "fd", n=400, rtol=1e-10), "fem": solve(sc, "fem", n=200, rtol=1e-10)}
+    for k, v in sols.items():
+        cen[k] = v.centre(DYN_TIMES)
+    names_ = list(cen)
+    for i, a in enumerate(names_):
+        for b in names_[i + 1:]:
+            rows.append({"scene": "fig5, Lp̄=1, Γ̄=∞: p(0,t), e(0,t)", "a": a, "b": b,
+                         "rel_diff_p": float(np.max(np.abs(cen[a][0] - cen[b][0]) / np.abs(cen[b][0]))),
+                         "rel_diff_u": float(np.max(np.abs(cen[a][1] - cen[b][1]) / np.abs(cen[b][1])))})
+    sc2 = named_scene("fig5").replace(gamma=2.0, edges=(0.2,), Lp=(10.0, 0.1), t_end=1.0)
+    R = np.linspace(0, 1, 401)
+    a, b = solve(sc2, "fd", n=400, rtol=1e-10).eval(R, DYN_TIMES), solve(sc2, "fem", n=200, rtol=1e-10).eval(R, DYN_TIMES)
+    d = {k: float(np.max(np.abs(a[k] - b[k]))) / float(np.max(np.abs(b[k]))) for k in ("p", "u")}
+    rows.append({"scene": "layered Lp̄ = 10 / 0.1, Γ̄ = 2: p(r,t), u(r,t)", "a": "fd", "b": "fem",
+                 "rel_diff_p": d["p"], "rel_diff_u": d["u"]})
+    return rows
+
+
+def _dynamic_work_precision(repeats, quick):
+    """Error in p(0,t), e(0,t) against the Laplace reference (fig5, Lp̄ = 1) vs run time;
+    rtol 1e-10 so that the spatial error dominates."""
+    from .api import get_backend
+    from .exact import LaplaceReference
+    ref = LaplaceReference(1.0)
+    pe, ee = ref.p0(DYN_TIMES), ref.e0(DYN_TIMES)
+    sc = named_scene("fig5", Lp=1.0, t_end=1.0)
+    rows = []
+    for name, ns in DYN_SETTINGS.items():
+        be = get_backend(name)
+        for n in (ns[::2] if quick else ns):
+            sol, wall = _timed(lambda: be.solve(sc, n=n, rtol=1e-10), repeats)
+            p, e = sol.centre(DYN_TIMES)
+            err = max(float(np.max(np.abs(p - pe) / np.abs(pe))), float(np.max(np.abs(e - ee) / np.abs(ee))))
+            rows.append({"backend": name, "n": n, "error": err, "time_s": wall, "setup_s": sol.setup_time,
+                         "solve_s": sol.solve_time, "steps": sol.diagnostics["steps"], "resolved": True,
+                         "tol": float("nan")})
+    return rows
+
+
+def _time_table(quick):
+    from .studies import time_convergence_study
+    rtols = (1e-4, 1e-6, 1e-8) if quick else (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+    return {b: time_convergence_study(b, "dynamic-robin-jump", n=40 if b == "fem" else 160, rtols=rtols).rows
+            for b in ("fd", "fem")}
+
+
 # ---- timings ----------------------------------------------------------------
 def _timed(fn, repeats):
     fn()   # warm-up
@@ -158,6 +223,17 @@ def _work_precision(scene, ref, floor, repeats, quick):
             rows.append({"backend": name, "tol": tol, "error_p": err["p"], "error_u": err["u"],
                          "resolved": max(err.values()) >= 100 * floor,
                          "error": max(err.values()), "estimate": sol.error_estimate["relative"],
+                         "time_s": wall, "setup_s": sol.setup_time, "solve_s": sol.solve_time,
+                         "resolution": sol.resolution})
+    for name, ns in BACKEND_NS.items():       # fixed resolutions: curves that --tol over-resolves
+        be = get_backend(name)
+        for n in (ns[::2] if quick else ns):
+            sol, wall = _timed(lambda: be.solve(scene, n=n), repeats)
+            err = _rel_pu(sol.eval(probe), r)
+            tail = sol.diagnostics.get("coefficient_tail", {})
+            rows.append({"backend": f"{name} (fixed N)", "tol": float("nan"), "error_p": err["p"],
+                         "error_u": err["u"], "resolved": max(err.values()) >= 100 * floor,
+                         "error": max(err.values()), "estimate": max(tail.get("u_rel", np.nan), tail.get("p_rel", np.nan)),
                          "time_s": wall, "setup_s": sol.setup_time, "solve_s": sol.solve_time,
                          "resolution": sol.resolution})
     return rows
@@ -194,9 +270,7 @@ def _fig3(data, path, title):
         ax.set_xlim(0, 1)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, 110)
 
 
 def _fig4(rows, path):
@@ -215,9 +289,7 @@ def _fig4(rows, path):
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="center left")
     ax.set_title("Fig 4: periphery maxima against $\\bar\\Gamma$")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, 110)
 
 
 def _fig7(fin, small, path):
@@ -237,9 +309,13 @@ def _fig7(fin, small, path):
         ax.set_title(label)
     axes[0, 0].legend(fontsize=7)
     fig.suptitle("Fig 7: finite (solid) against small-strain (dashed) models")
+    _save(fig, path, 110)
+
+
+def _save(fig, path, dpi=110):
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    fig.savefig(path, dpi=dpi)
+    _plt().close(fig)
 
 
 def _fig5(rows, path):
@@ -249,11 +325,13 @@ def _fig5(rows, path):
     for r in rows:
         t, e = np.asarray(r["t"]), np.asarray(r["e0"]) / r["Lp"]
         ax.plot(t, e, "k" + styles.get(r["Lp"], ":"), label=rf"$\bar L_p={r['Lp']:g}$ (fd)")
+        ax.plot(t[::4], (np.asarray(r["e0_fem"]) / r["Lp"])[::4], "b+", ms=5)
         ax.plot(r["t_check"], np.asarray(r["e0_exact"]) / r["Lp"], "ro", ms=4)
         axi.loglog(t, e, "k" + styles.get(r["Lp"], ":"))
     tt = np.logspace(-5, 0, 50)
     ax.plot(tt, tt, color="0.6", lw=1, label=r"$\bar Y t$")
     axi.loglog(tt, tt, color="0.6", lw=1)
+    ax.plot([], [], "b+", ms=5, label="fem P2 (every 4th output)")
     ax.plot([], [], "ro", ms=4, label="Laplace-space exact")
     ax.set_xlim(0, 1.0)
     ax.set_ylim(0, 0.2)
@@ -263,9 +341,7 @@ def _fig5(rows, path):
     axi.set_xlabel(r"$\bar t$")
     axi.set_title(r"early times: $e = \bar L_p \bar Y t$ (A.5)")
     fig.suptitle("Fig 5: strain at the centre over $\\bar L_p$ ($\\bar\\Gamma=\\infty$)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, 110)
 
 
 def _fig6(rows, fits, path):
@@ -273,6 +349,7 @@ def _fig6(rows, fits, path):
     L = np.array([r["Lp"] for r in rows])
     fig, ax = plt.subplots(figsize=(7, 5))
     ax.loglog(L, [r["t_ss"] for r in rows], "kx", ms=8, label="fd method of lines")
+    ax.loglog(L, [r["t_ss_fem"] for r in rows], "b+", ms=10, label="fem P2 method of lines")
     ax.loglog(L, [r["t_ss_exact"] for r in rows], "o", mfc="none", color="r", label="Laplace-space exact")
     big = L[L >= 10]
     ax.loglog(big, 1.25 / big, "b--", label=r"paper's fit $1.25/\bar L_p$")
@@ -285,15 +362,13 @@ def _fig6(rows, fits, path):
     ax.set_title("Fig 6: time to reach within 1/e of the steady centre pressure")
     ax.legend(fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, 110)
 
 
 def _wp_plot(rows, path, title):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 5))
-    for name in BACKEND_TOLS:
+    for name in dict.fromkeys(r["backend"] for r in rows):
         pts = [(r["time_s"], r["error"]) for r in rows
                if r["backend"] == name and r.get("error") and r.get("resolved")]
         if pts:
@@ -304,9 +379,7 @@ def _wp_plot(rows, path, title):
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, 110)
 
 
 def _conv_plot(st, path):
@@ -326,9 +399,7 @@ def _conv_plot(st, path):
     ax.set_title(f"{st.backend} on {st.case}")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path, 100)
 
 
 # ---- claims -----------------------------------------------------------------
@@ -443,134 +514,155 @@ def _environment():
 
 
 def build_report(out="edema-report", quick=False, executor=None) -> dict:
-    """Build the report into ``out``; returns a summary (files, wall time, claims)."""
+    """Build the report into ``out`` (atomically); returns a summary (files, wall time, claims)."""
     from concurrent.futures import ProcessPoolExecutor
-    from .api import solve
-    from .manufactured.cases import names
-    from .studies import convergence_study
-    from .api import backend_names
+    from .output import atomic_directory
 
-    t_start = time.perf_counter()
+    t_start = _T0[0] = time.perf_counter()
     out = os.path.abspath(out)
-    parent = os.path.dirname(out) or "."
-    os.makedirs(parent, exist_ok=True)
-    tmp = tempfile.mkdtemp(prefix=".report-", dir=parent)
     own_pool = executor is None
     if own_pool:
         executor = ProcessPoolExecutor(max_workers=os.cpu_count() or 1)
     try:
-        warnings.simplefilter("ignore", UserWarning)
-        _log("Fig 3 / Fig 7 profiles (collocation, tol 1e-9)")
-        fig3_fin = _map(executor, _fig3_task, GAMMAS_FIG3, ["finite"] * 5)
-        fig3_small = _map(executor, _fig3_task, GAMMAS_FIG3, ["small"] * 5)
-        _fig3(fig3_fin, os.path.join(tmp, "fig3.png"), "Fig 3: finite strain, $\\bar L_p$ = 10 (R < 0.2), 0.1 (R > 0.2)")
-        _fig7([d for d in fig3_fin if d["gamma"] in (0.01, 1.0, 100.0)],
-              [d for d in fig3_small if d["gamma"] in (0.01, 1.0, 100.0)], os.path.join(tmp, "fig7.png"))
-        _log("Fig 4 sweep over Γ̄ (fd, tol 1e-6)")
-        g4 = list(np.logspace(-2, 2, 9 if quick else 41))
-        fig4_rows = _map(executor, _fig4_task, g4)
-        _fig4(fig4_rows, os.path.join(tmp, "fig4.png"))
-
-        _log("dynamics: Fig 5 and Fig 6 (fd method of lines against the Laplace-space reference)")
-        dyn5 = _map(executor, _dyn_task, [0.01, 1.0, 100.0], [200] * 3)
-        lp6 = [float(x) for x in np.logspace(-2, 3, 6 if quick else 11)]
-        dyn6 = _map(executor, _dyn_task, lp6, [800 if x >= 500 else 400 for x in lp6])
-        fits = {}
-        for key, sel in (("low", lambda x: x <= 0.1), ("high", lambda x: x >= 100)):
-            pts = [(r["Lp"], r["t_ss"]) for r in dyn6 if sel(r["Lp"])]
-            x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
-            slope, icpt = np.polyfit(x, y, 1)
-            fits[key] = {"slope": float(slope), "C": float(np.exp(icpt)),
-                         "range": [float(np.exp(x.min())), float(np.exp(x.max()))]}
-        _fig5(dyn5, os.path.join(tmp, "fig5.png"))
-        _fig6(dyn6, fits, os.path.join(tmp, "fig6.png"))
-
-        _log("claims sweeps")
-        lp_rows = _map(executor, _claims_task, ["lp"] * 6, [1e-4, 1e-3, 1e-2, 1e2, 1e3, 1e4])
-        g_rows = _map(executor, _claims_task, ["gamma"] * 5, [1.0, 1e2, 1e4, 1e6, 1e8])
-        stiff = [(Lp, G, Y) for Lp in (1e-6, 1e4, 1e6) for G in (0.0, 1.0, math.inf) for Y in (1.0, 3.0)]
-        if quick:
-            stiff = stiff[::3]
-        stiff_rows = _map(executor, _claims_task, ["stiff"] * len(stiff), stiff)
-
-        _log("cross-backend comparison and work-precision (timed serially)")
-        comparison, wp = [], {}
-        repeats = 1 if quick else 3
-        for label, sc in (("fig3 finite, Γ̄=1", named_scene("fig3")),
-                          ("fig3 small strain, Γ̄=1", named_scene("fig3", kinematics="small"))):
-            ref, info = _reference(sc)
-            rows = _work_precision(sc, ref, info["agreement"], repeats, quick)
-            wp[label] = {"reference": info, "rows": rows}
-            fname = "wp_finite.png" if "finite" in label else "wp_small.png"
-            _wp_plot(rows, os.path.join(tmp, fname), f"error against run time: {label}")
-            probe = np.linspace(0, 1, 4001)
-            finest = {}
-            for name, tols in BACKEND_TOLS.items():
-                finest[name] = solve(sc, name, tol=tols[-1]).eval(probe)
-            if sc.kinematics == "small":
-                from .exact import ExactSmallStrain
-                finest["exact"] = ExactSmallStrain(sc).eval(probe)
-            names_ = list(finest)
-            for i, a in enumerate(names_):
-                for b in names_[i + 1:]:
-                    d = _rel_pu(finest[a], finest[b])
-                    comparison.append({"scene": label, "a": a, "b": b, "rel_diff_p": d["p"], "rel_diff_u": d["u"]})
-
-        _log("convergence studies on manufactured solutions")
-        studies = []
-        for be in backend_names():
-            for cname in (names()[:2] + names()[2:3] if quick else names()):
-                st = convergence_study(be, cname)
-                studies.append(st)
-                _conv_plot(st, os.path.join(tmp, f"conv_{be}_{cname}.png"))
-
-        claims = _claims(fig3_fin, fig3_small, fig4_rows, lp_rows, g_rows, stiff_rows, dyn5, dyn6, fits)
-        env = _environment()
-        wall = time.perf_counter() - t_start
-        data = {"fig3": fig3_fin, "fig3_small": fig3_small, "fig4": fig4_rows, "claims_sweeps":
-                {"lp": lp_rows, "gamma": g_rows, "stiff": stiff_rows}, "work_precision": wp,
-                "comparison": comparison, "convergence": [r for st in studies for r in st.table_rows()],
-                "claims": claims, "environment": env, "wall_time_s": wall, "quick": quick}
-        from .cli import jsonable
-        with open(os.path.join(tmp, "data.json"), "w") as fh:
-            json.dump(jsonable(data), fh)
-        with open(os.path.join(tmp, "claims.csv"), "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=["claim", "paper", "measured", "verdict", "evidence"])
-            w.writeheader()
-            w.writerows(claims)
-        with open(os.path.join(tmp, "comparison.csv"), "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=["scene", "a", "b", "rel_diff_p", "rel_diff_u"])
-            w.writeheader()
-            w.writerows(comparison)
-        md = _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick)
-        with open(os.path.join(tmp, "report.md"), "w") as fh:
-            fh.write(md)
-        with open(os.path.join(tmp, "index.html"), "w") as fh:
-            fh.write(_html(md))
-        if os.path.exists(out):
-            shutil.rmtree(out)
-        os.replace(tmp, out)
-        files = sorted(os.listdir(out))
-        _log(f"wrote {len(files)} files to {out} in {wall:.1f} s")
-        return {"out": out, "files": files, "wall_time_s": wall, "claims": claims}
+        with atomic_directory(out, prefix=".report-") as tmp:
+            summary = _build(tmp, out, quick, executor, t_start)
+        summary["files"] = sorted(os.listdir(out))
+        _log(f"wrote {len(summary['files'])} files to {out} in {summary['wall_time_s']:.1f} s")
+        return summary
     finally:
         if own_pool:
             executor.shutdown()
-        if os.path.exists(tmp):
-            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _build(tmp, out, quick, executor, t_start):
+    """All sections, written into ``tmp``; returns the summary."""
+    from .api import solve
+    from .manufactured.cases import names
+    from .stress import run_stress, summarise
+    from .studies import convergence_study, supported_pairs
+    warnings.simplefilter("ignore", UserWarning)
+    _log("Fig 3 / Fig 7 profiles (collocation, tol 1e-9)")
+    fig3_fin = _map(executor, _fig3_task, GAMMAS_FIG3, ["finite"] * 5)
+    fig3_small = _map(executor, _fig3_task, GAMMAS_FIG3, ["small"] * 5)
+    _fig3(fig3_fin, os.path.join(tmp, "fig3.png"), "Fig 3: finite strain, $\\bar L_p$ = 10 (R < 0.2), 0.1 (R > 0.2)")
+    _fig7([d for d in fig3_fin if d["gamma"] in (0.01, 1.0, 100.0)],
+          [d for d in fig3_small if d["gamma"] in (0.01, 1.0, 100.0)], os.path.join(tmp, "fig7.png"))
+    _log("Fig 4 sweep over Γ̄ (fd, tol 1e-6)")
+    g4 = list(np.logspace(-2, 2, 9 if quick else 41))
+    fig4_rows = _map(executor, _fig4_task, g4)
+    _fig4(fig4_rows, os.path.join(tmp, "fig4.png"))
+
+    _log("dynamics: Fig 5 and Fig 6 (fd and fem method of lines against the Laplace-space reference)")
+    dyn5 = _map(executor, _dyn_task, [0.01, 1.0, 100.0], [200] * 3)
+    lp6 = [float(x) for x in np.logspace(-2, 3, 6 if quick else 11)]
+    dyn6 = _map(executor, _dyn_task, lp6, [800 if x >= 500 else 400 for x in lp6])
+    fits = {}
+    for key, sel in (("low", lambda x: x <= 0.1), ("high", lambda x: x >= 100)):
+        pts = [(r["Lp"], r["t_ss"]) for r in dyn6 if sel(r["Lp"])]
+        x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+        slope, icpt = np.polyfit(x, y, 1)
+        fits[key] = {"slope": float(slope), "C": float(np.exp(icpt)),
+                     "range": [float(np.exp(x.min())), float(np.exp(x.max()))]}
+    _fig5(dyn5, os.path.join(tmp, "fig5.png"))
+    _fig6(dyn6, fits, os.path.join(tmp, "fig6.png"))
+
+    _log("claims sweeps")
+    lp_rows = _map(executor, _claims_task, ["lp"] * 6, [1e-4, 1e-3, 1e-2, 1e2, 1e3, 1e4])
+    g_rows = _map(executor, _claims_task, ["gamma"] * 5, [1.0, 1e2, 1e4, 1e6, 1e8])
+    stiff = [(Lp, G, Y) for Lp in (1e-6, 1e4, 1e6) for G in (0.0, 1.0, math.inf) for Y in (1.0, 3.0)]
+    if quick:
+        stiff = stiff[::3]
+    stiff_rows = _map(executor, _claims_task, ["stiff"] * len(stiff), stiff)
+
+    _log("cross-backend comparison and work-precision (timed serially)")
+    comparison, wp = [], {}
+    repeats = 1 if quick else 3
+    for label, sc in (("fig3 finite, Γ̄=1", named_scene("fig3")),
+                      ("fig3 small strain, Γ̄=1", named_scene("fig3", kinematics="small"))):
+        ref, info = _reference(sc)
+        rows = _work_precision(sc, ref, info["agreement"], repeats, quick)
+        wp[label] = {"reference": info, "rows": rows}
+        fname = "wp_finite.png" if "finite" in label else "wp_small.png"
+        _wp_plot(rows, os.path.join(tmp, fname), f"error against run time: {label}")
+        probe = np.linspace(0, 1, 4001)
+        finest = {}
+        for name, tols in BACKEND_TOLS.items():
+            finest[name] = solve(sc, name, tol=tols[-1]).eval(probe)
+        if sc.kinematics == "small":
+            from .exact import ExactSmallStrain
+            finest["exact"] = ExactSmallStrain(sc).eval(probe)
+        names_ = list(finest)
+        for i, a in enumerate(names_):
+            for b in names_[i + 1:]:
+                d = _rel_pu(finest[a], finest[b])
+                comparison.append({"scene": label, "a": a, "b": b, "rel_diff_p": d["p"], "rel_diff_u": d["u"]})
+
+    _log("dynamics: cross-backend comparison, work-precision, integrator tolerance (timed serially)")
+    comparison += _dynamic_comparison()
+    wp_dyn = _dynamic_work_precision(repeats, quick)
+    _wp_plot(wp_dyn, os.path.join(tmp, "wp_dynamic.png"),
+             "error against run time: fig5 dynamics, p(0,t) and e(0,t) vs Laplace")
+    time_rows = _time_table(quick)
+
+    _log(f"stiff/extreme sweep ({'quick' if quick else 'full'} grid, every backend)")
+    stress_rows = run_stress(executor, quick=quick)
+    stress_summary = summarise(stress_rows)
+    from .studies_cli import stress_markdown
+    with open(os.path.join(tmp, "stress.md"), "w") as fh:
+        fh.write(stress_markdown(stress_rows, stress_summary))
+
+    _log("convergence studies on manufactured solutions")
+    studies = []
+    keep = set(names()[:3] + ["dynamic-robin-jump"]) if quick else None
+    for be, cname in supported_pairs():
+        if keep is not None and cname not in keep:
+            continue
+        st = convergence_study(be, cname)
+        studies.append(st)
+        _conv_plot(st, os.path.join(tmp, f"conv_{be}_{cname}.png"))
+
+    claims = _claims(fig3_fin, fig3_small, fig4_rows, lp_rows, g_rows, stiff_rows, dyn5, dyn6, fits)
+    env = _environment()
+    wall = time.perf_counter() - t_start
+    data = {"fig3": fig3_fin, "fig3_small": fig3_small, "fig4": fig4_rows, "claims_sweeps":
+            {"lp": lp_rows, "gamma": g_rows, "stiff": stiff_rows}, "work_precision": wp,
+            "comparison": comparison, "convergence": [r for st in studies for r in st.table_rows()],
+            "work_precision_dynamic": wp_dyn, "time_convergence": time_rows,
+            "stress": {"rows": stress_rows, "summary": stress_summary},
+            "claims": claims, "environment": env, "wall_time_s": wall, "quick": quick}
+    from .cli import jsonable
+    with open(os.path.join(tmp, "data.json"), "w") as fh:
+        json.dump(jsonable(data), fh)
+    with open(os.path.join(tmp, "claims.csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["claim", "paper", "measured", "verdict", "evidence"])
+        w.writeheader()
+        w.writerows(claims)
+    with open(os.path.join(tmp, "comparison.csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["scene", "a", "b", "rel_diff_p", "rel_diff_u"])
+        w.writeheader()
+        w.writerows(comparison)
+    md = _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick,
+                   wp_dyn=wp_dyn, time_rows=time_rows, stress_summary=stress_summary)
+    with open(os.path.join(tmp, "report.md"), "w") as fh:
+        fh.write(md)
+    with open(os.path.join(tmp, "index.html"), "w") as fh:
+        fh.write(_html(md))
+    return {"out": out, "wall_time_s": wall, "claims": claims, "stress": stress_summary}
 
 
 def _fmt(x):
     return "—" if x is None else (f"{x:.3g}" if isinstance(x, float) else str(x))
 
 
-def _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick):
+def _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick, wp_dyn=(), time_rows=None,
+              stress_summary=None):
     L = ["# edema-verify report", "",
          f"{'Quick' if quick else 'Full'} run, {wall:.1f} s wall time.", "",
          "## 1. Paper figures", "", "![Fig 3](fig3.png)", "", "![Fig 4](fig4.png)", "", "![Fig 7](fig7.png)", "",
          "![Fig 5](fig5.png)", "", "![Fig 6](fig6.png)", "",
-         "Dynamics: fd method of lines (scipy BDF on the index-reduced DAE, consistent uniform initial "
-         "pressure, see `backends/fd_dynamic.py`) against the Laplace-space exact solution (Talbot inversion).", "",
+         "Dynamics: fd and fem (P2) method of lines — u eliminated exactly, scipy BDF on the index-reduced "
+         "DAE, consistent initial pressure; see `backends/fd_dynamic.py`, `backends/fem_dynamic.py` — against "
+         "the Laplace-space exact solution (Talbot inversion).", "",
          "## 2. Cross-backend comparison (each backend at its finest tolerance)", "",
          "| scene | a | b | max rel. diff p | max rel. diff u |", "|---|---|---|---|---|"]
     L += [f"| {c['scene']} | {c['a']} | {c['b']} | {c['rel_diff_p']:.2e} | {c['rel_diff_u']:.2e} |" for c in comparison]
@@ -591,7 +683,28 @@ def _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick):
                 L.append(f"| {r['backend']} | {r['tol']:g} | {r['error']:.2e}{'' if r['resolved'] else ' *'} | {r['estimate']:.2e} | "
                          f"{r['time_s']:.4f} | {r['setup_s']:.4f} | {r['solve_s']:.4f} | {r['resolution']} |")
         L.append("")
-    L += ["## 4. Stiff and extreme cases (fd, tol 1e-6)", "",
+    L += ["### fig5 dynamics (Lp̄ = 1, Γ̄ = ∞), rtol 1e-10: error in p(0,t), e(0,t) against the Laplace "
+          "reference at t = 1e-3 … 1", "", "![work-precision dynamic](wp_dynamic.png)", "",
+          "| backend | n | error | time [s] | setup [s] | solve [s] | BDF steps |", "|---|---|---|---|---|---|---|"]
+    L += [f"| {r['backend']} | {r['n']} | {r['error']:.2e} | {r['time_s']:.3f} | {r['setup_s']:.3f} | "
+          f"{r['solve_s']:.3f} | {r['steps']} |" for r in wp_dyn]
+    if time_rows:
+        L += ["", "### Integrator tolerance on a fixed grid (manufactured `dynamic-robin-jump`)", "",
+              "Time error: against the same grid at rtol 1e-12 (the space error cancels); total: against the "
+              "manufactured solution.", "",
+              "| backend | rtol | time error | total error | time [s] | BDF steps |", "|---|---|---|---|---|---|"]
+        for b, rows in time_rows.items():
+            L += [f"| {b} | {r['rtol']:g} | {r['time_error']:.2e} | {r['total_error']:.2e} | {r['wall_s']:.3f} | "
+                  f"{r['steps']} |" for r in rows]
+    L.append("")
+    if stress_summary is not None:
+        from .studies_cli import stress_markdown
+        L += ["## 4. Stiff and extreme sweep (every backend, tol 1e-6)", "",
+              "Outcome per case: verified (the backend's own checks passed, compared with the best independent "
+              "answer), failed loudly (a ConvergenceError), or unsupported. A verified answer off by more than "
+              "max(10 tol, 3 × its own estimate) is a silent wrong answer. Full table: [stress.md](stress.md).", "",
+              stress_markdown([], stress_summary).split("\n\n")[0], ""]
+    L += ["### Claims sweep (fd, tol 1e-6)", "",
           "| Lp̄ damaged | Γ̄ | Ȳ | max(p − Ȳ) | min p |", "|---|---|---|---|---|"]
     L += [f"| {r['Lp']:g} | {r['gamma']:g} | {r['Y']:g} | {r['max_p_minus_Y']:.2e} | {r['min_p']:.2e} |"
           for r in stiff_rows]

@@ -99,6 +99,31 @@ class Solution:
         s = self.scene
         return physics.derived(R, e["u"], e["du"], e["p"], s.lam, s.mu, s.kinematics)
 
+    def balance(self) -> dict:
+        """Global fluid balance: the capillary inflow ∫ (Ĵ Lp (Y − p) + q) R² dR against the
+        outflow at R = 1, −m̂ p′ (the Lagrangian flux; = ĉ Γ (p − p_outer) by the boundary
+        condition). 4-point Gauss on every interval of the backend's own nodes, split at
+        the layer interfaces; ``mismatch`` is relative to the largest possible inflow."""
+        s = self.scene
+        nodes = np.unique(np.concatenate([np.asarray(self.R, dtype=float), s.bounds]))
+        x, w = np.polynomial.legendre.leggauss(4)
+        a, b = nodes[:-1, None], nodes[1:, None]
+        Rq = (a + (b - a) * (x + 1) / 2).ravel()
+        wq = ((b - a) / 2 * w).ravel()
+        e = self.eval(Rq)
+        er, et = physics.strains(Rq, e["u"], e["du"])
+        _, J, _ = physics.fluid_coefficients(er, et, s.kinematics)
+        Lp = s.lp_at(Rq)
+        src = J * Lp * (s.Y - e["p"]) + (s.f.q(Rq, Lp) if s.forced else 0.0)
+        inflow = float(np.sum(wq * Rq ** 2 * src))
+        scale = float(np.sum(wq * Rq ** 2 * np.abs(J * Lp * s.Y))) + abs(inflow)
+        end = self.eval(np.array([1.0]))
+        er1, et1 = physics.strains(np.array([1.0]), end["u"], end["du"])
+        m1, _, _ = physics.fluid_coefficients(er1, et1, s.kinematics)
+        outflow = float(-(m1 * end["dp"])[0])
+        return {"inflow": inflow, "outflow": outflow,
+                "mismatch": abs(inflow - outflow) / scale if scale > 0 else abs(inflow - outflow)}
+
     def periphery(self) -> dict:
         """Fig 4 maxima over the periphery R_damage < R ≤ 1 (whole domain without damage)."""
         lo = self.scene.edges[0] if self.scene.edges else 0.0

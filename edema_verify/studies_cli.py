@@ -8,26 +8,31 @@ import sys
 import numpy as np
 
 
+def _verb(sub, name, help, func, out=None, quick=False, backend=False):
+    v = sub.add_parser(name, help=help)
+    if backend:
+        v.add_argument("--backend", action="append")
+    if out is not None:
+        v.add_argument("--out", default=out)
+    if quick:
+        v.add_argument("--quick", action="store_true")
+    v.add_argument("--json", action="store_true")
+    v.set_defaults(func=func)
+    return v
+
+
 def register(sub):
-    r = sub.add_parser("report", help="paper figures, comparisons, work-precision, claims verdicts")
-    r.add_argument("--out", default="edema-report")
-    r.add_argument("--quick", action="store_true")
-    r.add_argument("--json", action="store_true")
-    r.set_defaults(func=_report)
-    c = sub.add_parser("convergence", help="observed orders on manufactured solutions")
-    c.add_argument("--backend", action="append")
+    _verb(sub, "report", "paper figures, comparisons, work-precision, claims verdicts", _report,
+          out="edema-report", quick=True)
+    c = _verb(sub, "convergence", "observed orders on manufactured solutions", _convergence,
+              out="edema-convergence", backend=True)
     c.add_argument("--scene", action="append", help="manufactured case (default: all)")
-    c.add_argument("--out", default="edema-convergence")
-    c.add_argument("--json", action="store_true")
-    c.set_defaults(func=_convergence)
-    m = sub.add_parser("compare", help="max differences between backends on a scene")
+    _verb(sub, "stress", "stiff/extreme sweep: verified / failed loudly / silent wrong per backend", _stress,
+          out="edema-stress", quick=True, backend=True)
+    m = _verb(sub, "compare", "max differences between backends on a scene", _compare, backend=True)
     m.add_argument("--scene", default="fig3")
     m.add_argument("--set", action="append", metavar="KEY=VALUE")
-    m.add_argument("--backend", action="append")
     m.add_argument("--tol", type=float, default=1e-8)
-    m.add_argument("--json", action="store_true")
-    m.set_defaults(func=_compare)
-
 
 def _report(args):
     from .report import build_report
@@ -60,12 +65,8 @@ def _convergence(args):
         bad = [c for c in args.scene if c not in names() + dynamic_names()]
         if bad:
             raise ValidationError(f"manufactured case must be one of {', '.join(names() + dynamic_names())}, got {bad[0]!r}")
-    import shutil
-    import tempfile
-    out = os.path.abspath(args.out)
-    os.makedirs(os.path.dirname(out), exist_ok=True)
-    tmp = tempfile.mkdtemp(prefix=".convergence-", dir=os.path.dirname(out))
-    try:
+    from .output import atomic_directory
+    with atomic_directory(args.out, prefix=".convergence-") as tmp:
         rows = []
         for b, c in pairs:
             print(f"[convergence] {b} on {c}", file=sys.stderr, flush=True)
@@ -83,12 +84,6 @@ def _convergence(args):
             lines.append(f"| {r['backend']} | {r['case']} | {r['field']} | {r['norm']} | {exp} | {obs} | {r['points_used']} |")
         with open(os.path.join(tmp, "convergence.md"), "w") as fh:
             fh.write("\n".join(lines) + "\n")
-        if os.path.exists(out):
-            shutil.rmtree(out)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)          # nothing half-written is left
-        raise
     if args.json:
         print(json.dumps(jsonable(rows)))
     else:
@@ -140,3 +135,54 @@ def _compare(args):
         for b, msg in failed.items():
             print(f"{b:>12} failed loudly: {msg}")
     return 0
+
+
+def stress_markdown(rows, summary):
+    """The sweep's summary and full table (also used by the report)."""
+    L = ["| backend | verified | failed loudly | unsupported | silent wrong | worst error | total time [s] |",
+         "|---|---|---|---|---|---|---|"]
+    for b, d in summary.items():
+        L.append(f"| {b} | {d['verified']} | {d['failed loudly']} | {d['unsupported']} | {d['silent wrong']} | "
+                 f"{d['worst_error']:.1e} | {d['time_s']:.1f} |")
+    L += ["", "| kinematics | Lp̄ damaged | Γ̄ | Ȳ | R_d | backend | outcome | error | estimate | iterations | time [s] |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
+    f = lambda v, fmt=".1e": "—" if v is None else format(v, fmt)
+    for r in rows:
+        out = r["outcome"] + (" **WRONG**" if r.get("wrong") else "")
+        L.append(f"| {r['kinematics']} | {r['Lp_damaged']:g} | {r['gamma']} | {r['Y']:g} | {r['R_damage']:g} | "
+                 f"{r['backend']} | {out} | {f(r.get('error'))} | {f(r.get('estimate'))} | "
+                 f"{r.get('iterations', '—')} | {f(r.get('time_s'), '.3f')} |")
+    return "\n".join(L) + "\n"
+
+
+def _stress(args):
+    import csv
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+    from .api import get_backend
+    from .cli import jsonable
+    from .output import atomic_directory
+    from .stress import run_stress, summarise
+    for b in args.backend or []:
+        get_backend(b)
+    t0 = time.perf_counter()
+    print(f"[stress] sweep ({'quick' if args.quick else 'full'}) on {os.cpu_count()} processes", file=sys.stderr, flush=True)
+    with atomic_directory(args.out, prefix=".stress-") as tmp:
+        with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as ex:
+            rows = run_stress(ex, quick=args.quick, backends=args.backend)
+        summary = summarise(rows)
+        with open(os.path.join(tmp, "stress.json"), "w") as fh:
+            json.dump(jsonable({"rows": rows, "summary": summary, "wall_time_s": time.perf_counter() - t0}), fh)
+        keys = sorted({k for r in rows for k in r})
+        with open(os.path.join(tmp, "stress.csv"), "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)
+        with open(os.path.join(tmp, "stress.md"), "w") as fh:
+            fh.write(stress_markdown(rows, summary))
+    if args.json:
+        print(json.dumps(jsonable(summary)))
+    else:
+        print(stress_markdown([], summary).split("\n\n")[0])
+    wrong = sum(d["silent wrong"] for d in summary.values())
+    return 1 if wrong else 0

@@ -88,6 +88,10 @@ def test_fem_stiff_cases_cross_checked_with_fd(Lp, G):
         assert np.max(np.abs(g[k] - h[k])) <= 3 * (f.error_estimate[k] + c.error_estimate[k]) + 1e-13
 
 
-def test_fem_refuses_dynamic():
-    with pytest.raises(Unsupported, match="cannot serve"):
-        solve(named_scene("fig5"), "fem")
+@pytest.mark.parametrize("backend", ["fem", "fd"])
+def test_mol_refuses_dynamic_body_force(backend):
+    """The exact elimination of u has no room for a body force: refused, not faked."""
+    from edema_verify.scene import Forcing
+    sc = named_scene("fig5").replace(forcing=Forcing(momentum=lambda R, t: 0 * R + 1.0, name="body force"))
+    with pytest.raises(Unsupported, match="body force"):
+        solve(sc, backend, n=20)

@@ -86,3 +86,130 @@ def test_no_drainage_gives_uniform_pressure_and_no_deformation(sc):
 def test_invalid_scenes_are_rejected(kw):
     with pytest.raises(ValidationError):
         Scene(**kw)
+
+
+# ---- every backend ----------------------------------------------------------------
+PROFILE = os.environ.get("EDEMA_HYPOTHESIS_PROFILE", "ci")
+FEW = 8 if PROFILE == "ci" else 100                 # examples for the multi-backend properties
+STEADY = ["fd", "fem", "spectral", "collocation"]
+
+
+def solved(sc, backend, tol):
+    """A verified solution, or None when the backend failed loudly (an allowed outcome
+    for collocation on stiff scenes; fd, fem and spectral must solve every case here)."""
+    from edema_verify.newton import ConvergenceError
+    try:
+        return solve(sc, backend, tol=tol, **({"time_budget": 5.0} if backend == "collocation" else {}))
+    except ConvergenceError:
+        if backend != "collocation":
+            raise
+        return None
+
+
+@pytest.mark.parametrize("backend", STEADY)
+@settings(max_examples=FEW)
+@given(sc=scenes())
+def test_bounds_regularity_and_global_balance(backend, sc):
+    """0 ≤ p ≤ Ȳ at the nodes, J > 0 (finite strain), p′(0) = 0 and f′(0) = f/R at the
+    centre, and the capillary inflow equals the outflow through R = 1."""
+    sol = solved(sc, backend, 1e-7)
+    if sol is None:
+        return
+    Y = max(sc.Y, 1e-300)
+    assert np.all(sol.p <= sc.Y + 1e-9 * Y) and np.all(sol.p >= -1e-9 * Y)
+    if sc.kinematics == "finite":
+        assert np.all(sol.fields(sol.R)["J"] > 0)
+    c = sol.eval(np.array([0.0, 1e-7]))
+    dp_scale = np.max(np.abs(sol.eval(np.linspace(0, 1, 2001))["dp"])) + 1e-9 * Y
+    assert abs(c["dp"][0]) <= 1e-2 * dp_scale
+    du_scale = np.max(np.abs(sol.eval(np.linspace(0, 1, 2001))["du"])) + 1e-9 * Y
+    assert abs(c["u"][1] / 1e-7 - c["du"][0]) <= 1e-3 * du_scale
+    assert sol.balance()["mismatch"] <= 1e-4
+
+
+@pytest.mark.parametrize("backend", ["fd", "fem", "spectral"])
+@settings(max_examples=FEW)
+@given(sc=scenes())
+def test_zero_permeability_leaves_tissue_undeformed(backend, sc):
+    sc = sc.replace(Lp=tuple(0.0 for _ in sc.Lp), gamma=sc.gamma if sc.gamma > 0 else 1.0)
+    sol = solve(sc, backend, n=40)
+    assert np.max(np.abs(sol.p)) <= 1e-12 and np.max(np.abs(sol.u)) <= 1e-12
+
+
+@st.composite
+def decreasing_lp_scenes(draw):
+    sc = draw(scenes())
+    return sc.replace(Lp=tuple(sorted(sc.Lp, reverse=True)), gamma=sc.gamma if sc.gamma > 0 else 1.0)
+
+
+@pytest.mark.parametrize("backend", ["fd", "spectral"])
+@settings(max_examples=FEW)
+@given(sc=decreasing_lp_scenes())
+def test_pressure_decreases_outwards_for_decreasing_lp(backend, sc):
+    sol = solve(sc, backend, tol=1e-7)
+    R = np.linspace(0, 1, 2001)
+    p = sol.eval(R)["p"] if backend == "spectral" else sol.p     # fd: its own nodal values
+    assert np.all(np.diff(p) <= 1e-9 * max(sc.Y, 1e-300))
+
+
+@pytest.mark.parametrize("backend", ["fd", "spectral"])
+@settings(max_examples=FEW)
+@given(sc=scenes(kinematics="finite"))
+def test_finite_strain_tends_to_small_strain_quadratically(backend, sc):
+    """Solutions scale with Ȳ; finite − small strain is O(Ȳ²): halving Ȳ quarters it."""
+    sc = sc.replace(gamma=sc.gamma if sc.gamma > 0 else 1.0)
+    d = []
+    for Y in (2e-3, 1e-3):
+        kw = dict(n=200) if backend == "fd" else dict(n=48)
+        a = solve(sc.replace(Y=Y), backend, **kw)
+        b = solve(sc.replace(Y=Y, kinematics="small"), backend, **kw)
+        R = np.asarray(a.R)
+        d.append(max(np.max(np.abs(a.eval(R)[k] - b.eval(R)[k])) for k in ("u", "p")))
+    if d[1] <= 1e-13:            # no deformation at all (e.g. p ≡ Ȳ): nothing to compare
+        return
+    assert 3.6 < d[0] / d[1] < 4.4, d
+
+
+@settings(max_examples=FEW)
+@given(H=st.floats(1e-3, 1e-1), K=st.floats(-16, -12).map(lambda e: 10.0 ** e), mu=st.floats(1e2, 1e4),
+       nu=st.floats(0.0, 0.45), Yr=st.floats(0.05, 1.0), lp=st.floats(-3, 3).map(lambda e: 10.0 ** e),
+       g=st.floats(-2, 2).map(lambda e: 10.0 ** e), rd=st.floats(0.1, 0.9),
+       a=st.floats(0.1, 10.0), b=st.floats(0.1, 10.0), c=st.floats(0.1, 10.0))
+def test_dimensional_scaling_invariance(H, K, mu, nu, Yr, lp, g, rd, a, b, c):
+    """Lengths × a, stresses × b, K × c (and Lp × c/a², Γ × c/a) keep every dimensionless
+    group, hence the dimensionless solution."""
+    from edema_verify.scene import from_dimensional
+    lam = 2 * mu * nu / (1 - 2 * nu)
+    P = lam + 2 * mu
+    base = dict(H=H, K=K, mu_s=mu, lam_s=lam, Y=Yr * P, Lp=(lp * K / H ** 2, 0.1 * K / H ** 2),
+                Gamma=g * K / H, R_damage=(rd * H,))
+    s1, _ = from_dimensional(**base)
+    s2, _ = from_dimensional(H=a * H, K=c * K, mu_s=b * mu, lam_s=b * lam, Y=b * Yr * P,
+                             Lp=tuple(v * c / a ** 2 for v in base["Lp"]), Gamma=g * K / H * c / a,
+                             R_damage=(rd * H * a,))
+    for k in ("Lp", "Y", "gamma", "lam", "mu", "edges"):
+        np.testing.assert_allclose(getattr(s1, k), getattr(s2, k), rtol=1e-12)
+    u1, u2 = solve(s1, "spectral", n=32), solve(s2, "spectral", n=32)
+    R = np.linspace(0, 1, 101)
+    for k in ("p", "u"):
+        assert np.max(np.abs(u1.eval(R)[k] - u2.eval(R)[k])) <= 1e-9 * max(1.0, np.max(np.abs(u1.eval(R)[k])))
+
+
+@settings(max_examples=FEW)
+@given(sc=scenes())
+def test_backends_agree_within_their_estimates(sc):
+    """fd, fem and collocation at tol 1e-6 against spectral at tol 1e-10 (an independent
+    method): every difference within 3× the backend's own estimate plus the reference's."""
+    ref = solve(sc, "spectral", tol=1e-10)
+    R = np.linspace(0, 1, 2001)
+    r = ref.eval(R)
+    from edema_verify.norms import field_scale
+    for backend in ("fd", "fem", "collocation"):
+        sol = solved(sc, backend, 1e-6)
+        if sol is None:
+            continue
+        g = sol.eval(R)
+        for k in ("p", "u"):
+            scale = field_scale(r[k], r["p"])
+            allowed = 3 * sol.error_estimate["relative"] + ref.error_estimate["relative"] + 1e-10
+            assert np.max(np.abs(g[k] - r[k])) / scale <= allowed, (backend, k)

@@ -136,6 +136,37 @@ def _map(executor, fn, *iterables):
     return list(executor.map(fn, *iterables))
 
 
+# ---- spectral against the exact solution -----------------------------------------
+SPECTRAL_N = (4, 8, 12, 16, 20, 24, 32, 48, 64)
+
+
+def _spectral_exact():
+    """Error of spectral at N points per piece against the exact small-strain fig3 solution."""
+    from .api import solve
+    from .exact import ExactSmallStrain
+    probe = np.sort(np.concatenate([np.linspace(0, 1, 4001), 0.2 + np.linspace(-2e-3, 2e-3, 401)]))
+    rows = []
+    for g in GAMMAS_FIG3[::2] + [math.inf]:
+        sc = named_scene("fig3", kinematics="small", gamma=g)
+        ex = ExactSmallStrain(sc).eval(probe)
+        rows.append({"gamma": g, "N": list(SPECTRAL_N),
+                     "error": [max(_rel_pu(solve(sc, "spectral", n=N).eval(probe), ex).values()) for N in SPECTRAL_N]})
+    return rows
+
+
+def _spectral_plot(rows, path):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for r in rows:
+        ax.semilogy(r["N"], r["error"], "o-", label=rf"$\bar\Gamma$ = {r['gamma']:g}")
+    ax.set_xlabel("N (Chebyshev points per layer)")
+    ax.set_ylabel("max relative error in p and u")
+    ax.set_title("spectral against the exact small-strain fig3 solution")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, path)
+
+
 # ---- dynamics: comparison, work-precision, time error ---------------------------
 DYN_TIMES = np.array([1e-3, 1e-2, 0.1, 1.0])
 DYN_SETTINGS = {"fd": [50, 100, 200, 400], "fem-p1": [25, 50, 100, 200, 400], "fem": [12, 25, 50, 100, 200]}
@@ -597,6 +628,9 @@ def _build(tmp, out, quick, executor, t_start):
                 d = _rel_pu(finest[a], finest[b])
                 comparison.append({"scene": label, "a": a, "b": b, "rel_diff_p": d["p"], "rel_diff_u": d["u"]})
 
+    spectral_rows = _spectral_exact()
+    _spectral_plot(spectral_rows, os.path.join(tmp, "spectral_exact.png"))
+
     _log("dynamics: cross-backend comparison, work-precision, integrator tolerance (timed serially)")
     comparison += _dynamic_comparison()
     wp_dyn = _dynamic_work_precision(repeats, quick)
@@ -627,7 +661,7 @@ def _build(tmp, out, quick, executor, t_start):
     data = {"fig3": fig3_fin, "fig3_small": fig3_small, "fig4": fig4_rows, "claims_sweeps":
             {"lp": lp_rows, "gamma": g_rows, "stiff": stiff_rows}, "work_precision": wp,
             "comparison": comparison, "convergence": [r for st in studies for r in st.table_rows()],
-            "work_precision_dynamic": wp_dyn, "time_convergence": time_rows,
+            "work_precision_dynamic": wp_dyn, "time_convergence": time_rows, "spectral_exact": spectral_rows,
             "stress": {"rows": stress_rows, "summary": stress_summary},
             "claims": claims, "environment": env, "wall_time_s": wall, "quick": quick}
     from .cli import jsonable
@@ -642,7 +676,8 @@ def _build(tmp, out, quick, executor, t_start):
         w.writeheader()
         w.writerows(comparison)
     md = _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick,
-                   wp_dyn=wp_dyn, time_rows=time_rows, stress_summary=stress_summary)
+                   wp_dyn=wp_dyn, time_rows=time_rows, stress_summary=stress_summary,
+                   spectral_rows=spectral_rows)
     with open(os.path.join(tmp, "report.md"), "w") as fh:
         fh.write(md)
     with open(os.path.join(tmp, "index.html"), "w") as fh:
@@ -655,7 +690,7 @@ def _fmt(x):
 
 
 def _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick, wp_dyn=(), time_rows=None,
-              stress_summary=None):
+              stress_summary=None, spectral_rows=()):
     L = ["# edema-verify report", "",
          f"{'Quick' if quick else 'Full'} run, {wall:.1f} s wall time.", "",
          "## 1. Paper figures", "", "![Fig 3](fig3.png)", "", "![Fig 4](fig4.png)", "", "![Fig 7](fig7.png)", "",
@@ -682,6 +717,12 @@ def _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick, wp_
             else:
                 L.append(f"| {r['backend']} | {r['tol']:g} | {r['error']:.2e}{'' if r['resolved'] else ' *'} | {r['estimate']:.2e} | "
                          f"{r['time_s']:.4f} | {r['setup_s']:.4f} | {r['solve_s']:.4f} | {r['resolution']} |")
+        L.append("")
+    if spectral_rows:
+        L += ["### spectral against the exact solution (fig3, small strain)", "", "![spectral](spectral_exact.png)", "",
+              "| Γ̄ | " + " | ".join(f"N={n}" for n in spectral_rows[0]["N"]) + " |",
+              "|---|" + "---|" * len(spectral_rows[0]["N"])]
+        L += [f"| {r['gamma']:g} | " + " | ".join(f"{e:.1e}" for e in r["error"]) + " |" for r in spectral_rows]
         L.append("")
     L += ["### fig5 dynamics (Lp̄ = 1, Γ̄ = ∞), rtol 1e-10: error in p(0,t), e(0,t) against the Laplace "
           "reference at t = 1e-3 … 1", "", "![work-precision dynamic](wp_dynamic.png)", "",

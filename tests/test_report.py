@@ -14,7 +14,7 @@ def test_quick_report_has_every_section_and_figure(tmp_path):
     files = set(os.listdir(out))
     for f in ("index.html", "report.md", "data.json", "claims.csv", "comparison.csv",
               "fig3.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "wp_finite.png", "wp_small.png",
-              "wp_dynamic.png", "stress.md"):
+              "wp_dynamic.png", "stress.md", "spectral_exact.png"):
         assert f in files and os.path.getsize(out / f) > 0, f
     assert any(f.startswith("conv_") for f in files)
     md = (out / "report.md").read_text()

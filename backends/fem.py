@@ -33,7 +33,13 @@ from edema_verify.solution import Solution
 from .base import Backend
 from edema_verify.newton import solve_nonlinear
 
-__all__ = ["FEMBackend", "FEMSystem", "element_values", "element_of"]
+__all__ = ["FEMBackend", "FEMSystem", "element_values", "element_of", "at"]
+
+
+def at(x, v):
+    """Exactly-placed end nodes (graded meshes put nodes within 1e-5 of R = 1, so
+    np.isclose's default tolerance would pin several of them)."""
+    return np.abs(np.asarray(x) - v) <= 1e-13
 
 
 class FEMSystem:
@@ -42,18 +48,18 @@ class FEMSystem:
         self.scene = scene
         self.degree = degree
         self.nodes = np.asarray(nodes, dtype=float)
-        mesh = MeshLine(self.nodes).with_boundaries({"outer": lambda x: np.isclose(x[0], 1.0)})
+        mesh = MeshLine(self.nodes).with_boundaries({"outer": lambda x: at(x[0], 1.0)})
         el = ElementLineP2() if degree == 2 else ElementLineP1()
         self.ib = Basis(mesh, el * el, intorder=2 * degree + 3)
         self.fb = FacetBasis(mesh, el * el, facets="outer")
         self.iu, self.ip = self.ib.split_indices()
         self.bu = Basis(mesh, el)
         locs = self.ib.doflocs[0]
-        dof_u = self.iu[np.isclose(locs[self.iu], 0.0) | np.isclose(locs[self.iu], 1.0)]
+        dof_u = self.iu[at(locs[self.iu], 0.0) | at(locs[self.iu], 1.0)]
         D = list(dof_u)
-        self.xD = {int(d): (scene.f.u_outer if np.isclose(locs[d], 1.0) else 0.0) for d in dof_u}
+        self.xD = {int(d): (scene.f.u_outer if at(locs[d], 1.0) else 0.0) for d in dof_u}
         if math.isinf(scene.gamma):
-            d = int(self.ip[np.isclose(locs[self.ip], 1.0)][0])
+            d = int(self.ip[at(locs[self.ip], 1.0)][0])
             D.append(d)
             self.xD[d] = scene.f.p_outer
         self.D = np.array(sorted(self.xD))

@@ -35,7 +35,7 @@ from edema_verify.grids import layer_grid
 from edema_verify.mol import check_forcing, integrate_affine
 from edema_verify.solution import DynamicSolution
 
-from .fem import element_values
+from .fem import at, element_values
 
 __all__ = ["FEMMOLSystem", "solve_dynamic"]
 
@@ -48,7 +48,7 @@ class FEMMOLSystem:
         s = self.scene = scene
         self.degree = degree
         self.verts = np.asarray(nodes, dtype=float)
-        mesh = MeshLine(self.verts).with_boundaries({"outer": lambda x: np.isclose(x[0], 1.0)})
+        mesh = MeshLine(self.verts).with_boundaries({"outer": lambda x: at(x[0], 1.0)})
         el = ElementLineP2() if degree == 2 else ElementLineP1()
         ib = Basis(mesh, el, intorder=2 * degree + 3)
         self.edofs = ib.element_dofs

@@ -102,7 +102,7 @@ def stress_task(case, backend, tol=TOL, budget=5.0):
     return row
 
 
-def run_stress(executor=None, quick=False, backends=None, progress=None):
+def run_stress(executor=None, quick=False, backends=None):
     """Rows for every (case, backend); the sweep runs through ``executor.map``."""
     from .api import backend_names
     backends = backends or backend_names()

@@ -95,3 +95,15 @@ def test_mol_refuses_dynamic_body_force(backend):
     sc = named_scene("fig5").replace(forcing=Forcing(momentum=lambda R, t: 0 * R + 1.0, name="body force"))
     with pytest.raises(Unsupported, match="body force"):
         solve(sc, backend, n=20)
+
+
+@pytest.mark.parametrize("n", [100, 400, 1600])
+def test_graded_mesh_pins_only_the_end_node(n):
+    """Regression (found by the dev hypothesis profile): on a mesh graded towards R = 1
+    for Lp̄ = 1e6, np.isclose put several nodes 'at' R = 1 and fem converged to a wrong
+    limit (p off by 1e-2 at every n ≥ 400)."""
+    from edema_verify.exact import ExactSmallStrain
+    from edema_verify.scene import Scene
+    sc = Scene(kinematics="small", Lp=(1e6,), Y=1.0, gamma=float("inf"), lam=0.0, mu=1.0)
+    s = solve(sc, "fem", n=n)
+    assert np.max(np.abs(s.p - ExactSmallStrain(sc).eval(s.R)["p"])) < 1e-6

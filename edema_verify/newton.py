@@ -6,7 +6,10 @@ with the same LU factors, satisfies ‖dx̄‖ ≤ (1 − λ/4) ‖dx‖. Conver
 both a small full step, ‖dx‖∞ ≤ xtol (1 + ‖x‖∞), and a small normwise
 backward error ‖F(x)‖∞ / (‖Jac‖∞ ‖x‖∞ + ‖F(0)‖∞) ≤ ftol (≤ 1e3 ftol when the
 step has stagnated at rounding level, where no iteration can reduce it; or a residual
-in the subnormal range, e.g. Ȳ = 5e-324). Anything else
+in the subnormal range, e.g. Ȳ = 5e-324). A backward error at rounding level (≤ 100 eps)
+is accepted with any step ≤ 1e-6: in an ill-conditioned system (Γ̄ = 0, Lp̄ = 1e-6) the
+step is then rounding amplified by the condition number, which no iteration reduces.
+Anything else
 raises :class:`ConvergenceError`; nothing is returned quietly.
 """
 from __future__ import annotations
@@ -59,9 +62,11 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
         step = ndx / (1.0 + float(np.max(np.abs(x))))
         history.append((berr, step))
         # converged; or stagnated at rounding (a full step changes nothing) with a small residual
+        eps = np.finfo(float).eps
         underflow = float(np.max(np.abs(Fx))) <= 1e3 * np.finfo(float).tiny      # loads below normal range
-        if step <= xtol and (berr <= ftol or underflow or
-                             (step <= 1e3 * np.finfo(float).eps and berr <= 1e3 * ftol)):
+        at_rounding = berr <= 1e2 * eps and step <= 1e-6     # residual exact to rounding; the step is
+        if at_rounding or (step <= xtol and (berr <= ftol or underflow or       # then conditioning noise
+                                             (step <= 1e3 * eps and berr <= 1e3 * ftol))):
             return NewtonResult(x + dx, it, berr, step, history)
         lam = 1.0
         while True:

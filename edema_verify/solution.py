@@ -103,7 +103,8 @@ class Solution:
         """Global fluid balance: the capillary inflow ∫ (Ĵ Lp (Y − p) + q) R² dR against the
         outflow at R = 1, −m̂ p′ (the Lagrangian flux; = ĉ Γ (p − p_outer) by the boundary
         condition). 4-point Gauss on every interval of the backend's own nodes, split at
-        the layer interfaces; ``mismatch`` is relative to the largest possible inflow."""
+        the layer interfaces; ``mismatch`` is relative to the largest possible inflow
+        (floored at the normal range, so a subnormal Ȳ compares nothing)."""
         s = self.scene
         nodes = np.unique(np.concatenate([np.asarray(self.R, dtype=float), s.bounds]))
         x, w = np.polynomial.legendre.leggauss(4)
@@ -121,8 +122,8 @@ class Solution:
         er1, et1 = physics.strains(np.array([1.0]), end["u"], end["du"])
         m1, _, _ = physics.fluid_coefficients(er1, et1, s.kinematics)
         outflow = float(-(m1 * end["dp"])[0])
-        return {"inflow": inflow, "outflow": outflow,
-                "mismatch": abs(inflow - outflow) / scale if scale > 0 else abs(inflow - outflow)}
+        scale = max(scale, 1e3 * np.finfo(float).tiny)     # subnormal loads: nothing to compare
+        return {"inflow": inflow, "outflow": outflow, "mismatch": abs(inflow - outflow) / scale}
 
     def periphery(self) -> dict:
         """Fig 4 maxima over the periphery R_damage < R ≤ 1 (whole domain without damage)."""

@@ -23,18 +23,20 @@ __all__ = ["stress_cases", "run_stress", "summarise"]
 TOL = 1e-6
 LP_FULL = (1e-6, 1e-2, 1.0, 1e2, 1e4, 1e6)
 GAMMA_FULL = (0.0, 1e-8, 1.0, 1e8, math.inf)
-# (Y, R_damage): the paper's load and geometry, a large load, a damaged core near 0 and near 1
-SHAPES_FULL = ((1.0, 0.2), (30.0, 0.2), (1.0, 0.02), (1.0, 0.98))
-LP_QUICK, GAMMA_QUICK, SHAPES_QUICK = (1e-6, 1.0, 1e4, 1e6), (0.0, 1e-8, 1.0, math.inf), ((1.0, 0.2), (30.0, 0.02))
+# (Y, R_damage, Lp_healthy): the paper's load and geometry, a large load, a damaged core near 0
+# and near 1, and uniform tissue (Lp_healthy = Lp_damaged: the boundary layer sits at R = 1)
+SHAPES_FULL = ((1.0, 0.2, 0.1), (30.0, 0.2, 0.1), (1.0, 0.02, 0.1), (1.0, 0.98, 0.1), (1.0, 0.5, None))
+LP_QUICK, GAMMA_QUICK = (1e-6, 1.0, 1e4, 1e6), (0.0, 1e-8, 1.0, math.inf)
+SHAPES_QUICK = ((1.0, 0.2, 0.1), (30.0, 0.02, 0.1), (1.0, 0.5, None))
 PROBE = np.linspace(0.0, 1.0, 4001)
 
 
 def stress_cases(quick=False):
-    """Case dicts: kinematics, Lp_damaged, gamma, Y, R_damage (Lp_healthy = 0.1)."""
+    """Case dicts: kinematics, Lp_damaged, Lp_healthy, gamma, Y, R_damage."""
     lps, gs, shapes = (LP_QUICK, GAMMA_QUICK, SHAPES_QUICK) if quick else (LP_FULL, GAMMA_FULL, SHAPES_FULL)
     kins = ("finite",) if quick else ("finite", "small")
-    return [{"kinematics": k, "Lp_damaged": lp, "gamma": g, "Y": Y, "R_damage": rd}
-            for k, lp, g, (Y, rd) in product(kins, lps, gs, shapes)]
+    return [{"kinematics": k, "Lp_damaged": lp, "Lp_healthy": lp if lh is None else lh, "gamma": g, "Y": Y,
+             "R_damage": rd} for k, lp, g, (Y, rd, lh) in product(kins, lps, gs, shapes)]
 
 
 def _scene(case):
@@ -43,10 +45,10 @@ def _scene(case):
 
 
 def _probe(scene):
-    """Uniform points plus a dense cluster at the damage front (boundary layers live there)."""
+    """Uniform points plus dense clusters at the damage front and at R = 1 (where boundary layers live)."""
     rd = scene.edges[0]
     w = min(rd, 1 - rd) * 0.5
-    return np.unique(np.concatenate([PROBE, rd + np.linspace(-w, w, 2001)]))
+    return np.unique(np.concatenate([PROBE, rd + np.linspace(-w, w, 2001), np.linspace(0.98, 1.0, 2001)]))
 
 
 def _reference(case):

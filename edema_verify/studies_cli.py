@@ -144,12 +144,12 @@ def stress_markdown(rows, summary):
     for b, d in summary.items():
         L.append(f"| {b} | {d['verified']} | {d['failed loudly']} | {d['unsupported']} | {d['silent wrong']} | "
                  f"{d['worst_error']:.1e} | {d['time_s']:.1f} |")
-    L += ["", "| kinematics | Lp̄ damaged | Γ̄ | Ȳ | R_d | backend | outcome | error | estimate | iterations | time [s] |",
-          "|---|---|---|---|---|---|---|---|---|---|---|"]
+    L += ["", "| kinematics | Lp̄ damaged | Lp̄ healthy | Γ̄ | Ȳ | R_d | backend | outcome | error | estimate | iterations | time [s] |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     f = lambda v, fmt=".1e": "—" if v is None else format(v, fmt)
     for r in rows:
         out = r["outcome"] + (" **WRONG**" if r.get("wrong") else "")
-        L.append(f"| {r['kinematics']} | {r['Lp_damaged']:g} | {r['gamma']} | {r['Y']:g} | {r['R_damage']:g} | "
+        L.append(f"| {r['kinematics']} | {r['Lp_damaged']:g} | {r['Lp_healthy']:g} | {r['gamma']} | {r['Y']:g} | {r['R_damage']:g} | "
                  f"{r['backend']} | {out} | {f(r.get('error'))} | {f(r.get('estimate'))} | "
                  f"{r.get('iterations', '—')} | {f(r.get('time_s'), '.3f')} |")
     return "\n".join(L) + "\n"

@@ -54,7 +54,8 @@ class MOLSystem:
         gC[-1] -= self.beta
         self.gradC = gC
         fo = s.forcing
-        if fo is not None and fo.mass is not None:           # manufactured source: cell integrals
+        self.sourced = fo is not None and fo.mass is not None
+        if self.sourced:                                       # manufactured source: cell integrals
             x, wq = (np.array(v) for v in GAUSS3)
             h = np.diff(r)[:, None]
             self._qr = r[:-1, None] + h * x
@@ -93,7 +94,7 @@ class MOLSystem:
         fo = self.scene.forcing
         if fo is not None and fo.p_initial is not None:
             p = np.asarray(fo.p_initial(self.rc), dtype=float)
-            extra = self.Q(0.0).sum() if fo.mass is not None else 0.0
+            extra = self.Q(0.0).sum() if self.sourced else 0.0
             return p - (self.g(p).sum() + extra) / self.gradC.sum()
         one = np.ones(self.N)
         s0 = self.g(np.zeros(self.N)).sum()
@@ -117,14 +118,15 @@ class MOLSystem:
         xk, pk = self._knots(P)
         p = np.array([np.interp(R, xk, row) for row in pk])
         dp = np.array([np.interp(R, 0.5 * (xk[1:] + xk[:-1]), np.diff(row) / np.diff(xk)) for row in pk])
-        e_cells = (P + self.c(P.T)[:, None]) / self.M
+        c = self.c(P.T)[:, None]
+        e_cells = (P + c) / self.M
         r = self.r
         flux = np.concatenate([np.zeros((P.shape[0], 1)), np.cumsum(self.V * e_cells, axis=1)], axis=1)
         safe = np.where(r > 0, r, 1.0)
         u_faces = np.where(r > 0, flux / safe ** 2, 0.0)
         u_faces[:, -1] = 0.0
         u = np.array([np.interp(R, r, row) for row in u_faces])
-        e = (p + self.c(P.T)[:, None]) / self.M
+        e = (p + c) / self.M
         Rs = np.where(R > 0, R, 1.0)
         du = np.where(R > 0, e - 2.0 * u / Rs, e / 3.0)
         return {"u": u, "du": du, "p": p, "dp": dp, "e": e}
@@ -144,10 +146,10 @@ def solve_dynamic(scene, n, rtol=1e-8, atol=None):
     atol = 1e-3 * rtol * max(abs(scene.Y), 1e-300) if atol is None else atol
     t1 = time.perf_counter()
     res = integrate_affine(sysm.L, sysm.b, p0, scene.t_end, rtol, atol, p_inf=sysm.steady(),
-                           source=sysm.source if scene.forced and scene.f.mass is not None else None,
+                           source=sysm.source if sysm.sourced else None,
                            name="fd (method of lines)")
     t2 = time.perf_counter()
-    drift = float(np.max(np.abs([sysm.g(res.y[:, k]).sum() + (sysm.Q(t).sum() if hasattr(sysm, "_qr") else 0.0)
+    drift = float(np.max(np.abs([sysm.g(res.y[:, k]).sum() + (sysm.Q(t).sum() if sysm.sourced else 0.0)
                                  for k, t in enumerate(res.t)])))
     return DynamicSolution(scene=scene, backend="fd", system=sysm, ode=res, steady=res.p_inf,
                            resolution={"cells": sysm.N, "n": n, "rtol": rtol, "atol": atol},

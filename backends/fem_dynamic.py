@@ -35,7 +35,7 @@ from edema_verify.grids import layer_grid
 from edema_verify.mol import check_forcing, integrate_affine
 from edema_verify.solution import DynamicSolution
 
-from .fem import at, element_values
+from .fem import at, element_of, element_values
 
 __all__ = ["FEMMOLSystem", "solve_dynamic"]
 
@@ -69,7 +69,8 @@ class FEMMOLSystem:
             A = A - G * asm(BilinearForm(lambda u, v, w: u * v), fb)
         A = A.tocsc()
         fo = s.forcing
-        if fo is not None and fo.mass is not None:     # manufactured source: quadrature → load vector
+        self.sourced = fo is not None and fo.mass is not None
+        if self.sourced:                               # manufactured source: quadrature → load vector
             import scipy.sparse as sp
             X = np.asarray(ib.global_coordinates()[0])       # (nel, nq)
             wdx = ib.dx * X ** 2
@@ -142,7 +143,7 @@ class FEMMOLSystem:
             p = np.asarray(fo.p_initial(self._locs), dtype=float)
             if self.gradC is None:
                 return p[self.free]
-            extra = self.load(0.0).sum() if fo.mass is not None else 0.0
+            extra = self.load(0.0).sum() if self.sourced else 0.0
             return p - (one @ (self.A @ p) + one @ self.f + extra) / (one @ (self.A @ one))
         if self.gradC is None:
             return np.zeros(self.free.size)
@@ -152,7 +153,7 @@ class FEMMOLSystem:
         """1ᵀ(A p + f + f_q) per state (Γ < ∞): the hidden constraint, zero on the exact manifold."""
         Pf = self.full(np.atleast_2d(P))
         C = Pf @ np.asarray(self.A.sum(axis=0)).ravel() + self.f.sum()
-        if t is not None and hasattr(self, "_Bq"):
+        if t is not None and self.sourced:
             C = C + np.array([self.load(ti).sum() for ti in np.atleast_1d(t)])
         return C
 
@@ -179,7 +180,6 @@ class FEMMOLSystem:
         pv, _ = element_values(v, self.edofs, self.degree, Pf, sq.ravel(), elem=el)
         whole = (pv.reshape(-1, nel, 4) * (sq ** 2 * (bnd - a)[:, None] / 2 * _GW)).sum(axis=2)
         cum = np.concatenate([np.zeros((Pf.shape[0], 1)), np.cumsum(whole, axis=1)], axis=1)
-        from .fem import element_of
         eR = element_of(v, R)
         lo = v[eR]
         pts = lo[:, None] + (R - lo)[:, None] * (_GX + 1) / 2              # (nR, 4)
@@ -201,7 +201,7 @@ def solve_dynamic(scene, n, degree=2, rtol=1e-8, atol=None, name="fem"):
     atol = 1e-3 * rtol * max(abs(scene.Y), 1e-300) if atol is None else atol
     t1 = time.perf_counter()
     res = integrate_affine(sysm.L, sysm.b, p0, scene.t_end, rtol, atol, p_inf=sysm.steady(),
-                           source=sysm.source if hasattr(sysm, "_Bq") else None, name=f"{name} (method of lines)")
+                           source=sysm.source if sysm.sourced else None, name=f"{name} (method of lines)")
     t2 = time.perf_counter()
     if sysm.gradC is not None:
         drift = float(np.max(np.abs(sysm.constraint(res.y.T, res.t)))) / max(float(np.abs(sysm.f).sum()), 1e-300)

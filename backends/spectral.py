@@ -35,7 +35,7 @@ import numpy as np
 
 from edema_verify import physics
 from edema_verify.newton import ConvergenceError, solve_nonlinear
-from edema_verify.norms import field_scale
+from edema_verify.norms import field_scale, relative_fields
 from edema_verify.solution import Solution
 
 from .base import Backend, compare_points, field_differences
@@ -404,8 +404,7 @@ class SpectralBackend(Backend):
             if prev is not None:
                 pts = compare_points(sol)
                 d = field_differences(prev, sol, pts)
-                ev = sol.eval(pts)
-                change = max(d[k] / field_scale(ev[k], ev["p"]) for k in ("p", "u"))
+                change = max(relative_fields(prev.eval(pts), sol.eval(pts)).values())
             est = max(rel, change)
             history.append((N, rel, change))
             if est <= tol:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["max_abs", "relative_max", "field_scale", "weighted_l2", "fit_order", "pairwise_orders"]
+__all__ = ["max_abs", "relative_max", "field_scale", "relative_fields", "weighted_l2", "fit_order", "pairwise_orders"]
 
 
 def max_abs(a, b=None) -> float:
@@ -26,6 +26,11 @@ def field_scale(values, p_values) -> float:
     field that is (nearly) identically zero, such as u when Γ̄ = 0, is measured against
     the pressure scale instead of its own rounding noise."""
     return max(max_abs(values), SCALE_FLOOR * max_abs(p_values), 1e-300)
+
+
+def relative_fields(a: dict, ref: dict, keys=("p", "u")) -> dict:
+    """Per field, max|a − ref| / field_scale(ref) (evaluations as dicts of arrays)."""
+    return {k: max_abs(a[k], ref[k]) / field_scale(ref[k], ref["p"]) for k in keys}
 
 
 def weighted_l2(R, v, w=None) -> float:

@@ -23,6 +23,7 @@ import warnings
 
 import numpy as np
 
+from .norms import relative_fields
 from .scene import named_scene
 
 __all__ = ["build_report"]
@@ -61,20 +62,14 @@ def _reference(scene):
     info = {"reference": f"spectral tol=1e-13 ({ref.resolution['points_per_piece']} points on "
                          f"{ref.resolution['pieces']} pieces, estimate {ref.error_estimate['relative']:.1e})",
             "confirmed_by": "collocation tol=1e-10; fem P2 on 2560/5120 elements, Richardson-extrapolated",
-            "agreement_collocation": max(_rel_pu(a, col).values()),
-            "agreement_fem": max(_rel_pu(a, ext).values())}
+            "agreement_collocation": max(relative_fields(a, col).values()),
+            "agreement_fem": max(relative_fields(a, ext).values())}
     info["agreement"] = min(info["agreement_collocation"], info["agreement_fem"])
     if scene.kinematics == "small":
         e = ExactSmallStrain(scene).eval(probe)
-        info["exact_error"] = max(_rel_pu(a, e).values())
+        info["exact_error"] = max(relative_fields(a, e).values())
         info["agreement"] = info["exact_error"]
     return ref, info
-
-
-def _rel_pu(sol_eval, ref_eval):
-    from .norms import field_scale
-    return {k: float(np.max(np.abs(sol_eval[k] - ref_eval[k])) / field_scale(ref_eval[k], ref_eval["p"]))
-            for k in ("p", "u")}
 
 
 # ---- sweep tasks (top-level so a process pool can pickle them) -------------
@@ -150,7 +145,7 @@ def _spectral_exact():
         sc = named_scene("fig3", kinematics="small", gamma=g)
         ex = ExactSmallStrain(sc).eval(probe)
         rows.append({"gamma": g, "N": list(SPECTRAL_N),
-                     "error": [max(_rel_pu(solve(sc, "spectral", n=N).eval(probe), ex).values()) for N in SPECTRAL_N]})
+                     "error": [max(relative_fields(solve(sc, "spectral", n=N).eval(probe), ex).values()) for N in SPECTRAL_N]})
     return rows
 
 
@@ -238,9 +233,16 @@ def _timed(fn, repeats):
 
 
 def _work_precision(scene, ref, floor, repeats, quick):
+    """Rows per backend setting: --tol families, then fixed-resolution families."""
     from .api import get_backend
     probe = np.linspace(0, 1, 4001)
     r = ref.eval(probe)
+
+    def row(label, tol, sol, wall, estimate):
+        err = relative_fields(sol.eval(probe), r)
+        return {"backend": label, "tol": tol, "error_p": err["p"], "error_u": err["u"],
+                "resolved": max(err.values()) >= 100 * floor, "error": max(err.values()), "estimate": estimate,
+                "time_s": wall, "setup_s": sol.setup_time, "solve_s": sol.solve_time, "resolution": sol.resolution}
     rows = []
     for name, tols in BACKEND_TOLS.items():
         be = get_backend(name)
@@ -250,23 +252,14 @@ def _work_precision(scene, ref, floor, repeats, quick):
             except Exception as exc:  # a loud failure is a row, not a crash
                 rows.append({"backend": name, "tol": tol, "error": None, "failed": str(exc)})
                 continue
-            err = _rel_pu(sol.eval(probe), r)
-            rows.append({"backend": name, "tol": tol, "error_p": err["p"], "error_u": err["u"],
-                         "resolved": max(err.values()) >= 100 * floor,
-                         "error": max(err.values()), "estimate": sol.error_estimate["relative"],
-                         "time_s": wall, "setup_s": sol.setup_time, "solve_s": sol.solve_time,
-                         "resolution": sol.resolution})
+            rows.append(row(name, tol, sol, wall, sol.error_estimate["relative"]))
     for name, ns in BACKEND_NS.items():       # fixed resolutions: curves that --tol over-resolves
         be = get_backend(name)
         for n in (ns[::2] if quick else ns):
             sol, wall = _timed(lambda: be.solve(scene, n=n), repeats)
-            err = _rel_pu(sol.eval(probe), r)
             tail = sol.diagnostics.get("coefficient_tail", {})
-            rows.append({"backend": f"{name} (fixed N)", "tol": float("nan"), "error_p": err["p"],
-                         "error_u": err["u"], "resolved": max(err.values()) >= 100 * floor,
-                         "error": max(err.values()), "estimate": max(tail.get("u_rel", np.nan), tail.get("p_rel", np.nan)),
-                         "time_s": wall, "setup_s": sol.setup_time, "solve_s": sol.solve_time,
-                         "resolution": sol.resolution})
+            rows.append(row(f"{name} (fixed N)", float("nan"), sol, wall,
+                            max(tail.get("u_rel", np.nan), tail.get("p_rel", np.nan))))
     return rows
 
 
@@ -625,7 +618,7 @@ def _build(tmp, out, quick, executor, t_start):
         names_ = list(finest)
         for i, a in enumerate(names_):
             for b in names_[i + 1:]:
-                d = _rel_pu(finest[a], finest[b])
+                d = relative_fields(finest[a], finest[b])
                 comparison.append({"scene": label, "a": a, "b": b, "rel_diff_p": d["p"], "rel_diff_u": d["u"]})
 
     spectral_rows = _spectral_exact()
@@ -641,7 +634,7 @@ def _build(tmp, out, quick, executor, t_start):
     _log(f"stiff/extreme sweep ({'quick' if quick else 'full'} grid, every backend)")
     stress_rows = run_stress(executor, quick=quick)
     stress_summary = summarise(stress_rows)
-    from .studies_cli import stress_markdown
+    from .stress import stress_markdown
     with open(os.path.join(tmp, "stress.md"), "w") as fh:
         fh.write(stress_markdown(stress_rows, stress_summary))
 
@@ -739,7 +732,7 @@ def _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick, wp_
                   f"{r['steps']} |" for r in rows]
     L.append("")
     if stress_summary is not None:
-        from .studies_cli import stress_markdown
+        from .stress import stress_markdown
         L += ["## 4. Stiff and extreme sweep (every backend, tol 1e-6)", "",
               "Outcome per case: verified (the backend's own checks passed, compared with the best independent "
               "answer), failed loudly (a ConvergenceError), or unsupported. A verified answer off by more than "

@@ -190,7 +190,7 @@ def time_convergence_study(backend_name: str, case_name: str, *, n=80, rtols=(1e
     c = cases.dynamic_case(case_name)
     ref = be.solve(c.scene, n=n, rtol=reference_rtol).eval(PROBE, DYNAMIC_TIMES)
     exact = c.exact(PROBE, DYNAMIC_TIMES)
-    scale = max(field_scale(exact[k], exact["p"]) for k in ("p",))
+    scale = field_scale(exact["p"], exact["p"])
     rows = []
     for rtol in rtols:
         s = be.solve(c.scene, n=n, rtol=rtol)

@@ -94,7 +94,7 @@ def _convergence(args):
 def _compare(args):
     from .api import backend_names, get_backend
     from .cli import jsonable
-    from .norms import field_scale
+    from .norms import relative_fields
     from .scene import ValidationError, named_scene
     settings = dict(s.split("=", 1) for s in (args.set or []) if "=" in s)
     scene = named_scene(args.scene, **settings)
@@ -124,8 +124,7 @@ def _compare(args):
     rows = []
     for i, a in enumerate(names):
         for b in names[i + 1:]:
-            rows.append({"a": a, "b": b, **{k: float(np.max(np.abs(sols[a][k] - sols[b][k])) /
-                                                 field_scale(sols[b][k], sols[b]["p"])) for k in ("p", "u")}})
+            rows.append({"a": a, "b": b, **relative_fields(sols[a], sols[b])})
     if args.json:
         print(json.dumps(jsonable({"scene": args.scene, "params": scene.params(), "tol": args.tol, "pairs": rows,
                                   "failed": failed})))
@@ -137,24 +136,6 @@ def _compare(args):
     return 0
 
 
-def stress_markdown(rows, summary):
-    """The sweep's summary and full table (also used by the report)."""
-    L = ["| backend | verified | failed loudly | unsupported | silent wrong | worst error | total time [s] |",
-         "|---|---|---|---|---|---|---|"]
-    for b, d in summary.items():
-        L.append(f"| {b} | {d['verified']} | {d['failed loudly']} | {d['unsupported']} | {d['silent wrong']} | "
-                 f"{d['worst_error']:.1e} | {d['time_s']:.1f} |")
-    L += ["", "| kinematics | Lp̄ damaged | Lp̄ healthy | Γ̄ | Ȳ | R_d | backend | outcome | error | estimate | iterations | time [s] |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    f = lambda v, fmt=".1e": "—" if v is None else format(v, fmt)
-    for r in rows:
-        out = r["outcome"] + (" **WRONG**" if r.get("wrong") else "")
-        L.append(f"| {r['kinematics']} | {r['Lp_damaged']:g} | {r['Lp_healthy']:g} | {r['gamma']} | {r['Y']:g} | {r['R_damage']:g} | "
-                 f"{r['backend']} | {out} | {f(r.get('error'))} | {f(r.get('estimate'))} | "
-                 f"{r.get('iterations', '—')} | {f(r.get('time_s'), '.3f')} |")
-    return "\n".join(L) + "\n"
-
-
 def _stress(args):
     import csv
     import time
@@ -162,7 +143,7 @@ def _stress(args):
     from .api import get_backend
     from .cli import jsonable
     from .output import atomic_directory
-    from .stress import run_stress, summarise
+    from .stress import run_stress, stress_markdown, summarise
     for b in args.backend or []:
         get_backend(b)
     t0 = time.perf_counter()

@@ -10,14 +10,14 @@ from edema_verify.backends.base import Unsupported
 from edema_verify.backends.spectral import SpectralSystem, cheb, cheb_coefficients, pieces
 from edema_verify.exact import ExactSmallStrain
 from edema_verify.newton import ConvergenceError
-from edema_verify.norms import field_scale
+from edema_verify.norms import relative_fields
 from edema_verify.scene import named_scene
 
 PROBE = np.sort(np.concatenate([np.linspace(0, 1, 4001), 0.2 + np.linspace(-2e-3, 2e-3, 401)]))
 
 
 def rel(a, b):
-    return max(float(np.max(np.abs(a[k] - b[k]))) / field_scale(b[k], b["p"]) for k in ("p", "u"))
+    return max(relative_fields(a, b).values())
 
 
 def test_chebyshev_pieces():

@@ -11,11 +11,13 @@ exactly. The mass balance (A.11) per cell,
 F_j = r_j² (p_j − p_{j−1})/(r̃_j − r̃_{j−1}), F_0 = 0, F_N = −β p_{N−1} with
 β = Γ/(1 + Γ (1 − r̃_{N−1})) (Γ = ∞: 1/(1 − r̃_{N−1})), is a DAE of index 1: its
 mass matrix has the constants as null space and Σ g_i = 0 (all the fluid that
-enters leaves through r = 1) is the hidden algebraic constraint. We integrate
-the index-reduced ODE ṗ = M g/V + s 1, with s chosen so that d/dt Σ g = 0,
-by scipy's BDF (error-controlled, variable order; the Jacobian is constant,
-tridiagonal plus rank one, passed dense). The discrete system is affine, so the
-constraint is kept to rounding (Σ g is a linear invariant).
+enters leaves through r = 1) is the hidden algebraic constraint. It is written
+as the sparse bordered system of :func:`edema_verify.mol.neumann_form`
+(unknowns p and c, Mm = diag(V_i), A tridiagonal) and integrated by scipy's BDF with
+that mass matrix (error-controlled, variable order; the Newton matrix is
+tridiagonal bordered by one row and one column, O(N) to factorise). The
+discrete system is affine, so the constraint is kept to rounding (Σ g is a
+linear invariant).
 
 Consistent initial values: u(r, 0) = 0 forces e = 0, hence a uniform p(0) = p₀
 with Σ g(p₀ 1) = 0. The zero pressure of the paper's initial condition cannot
@@ -29,9 +31,11 @@ import math
 import time
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from edema_verify.grids import layer_grid
-from edema_verify.mol import GAUSS3, check_forcing, integrate_affine
+from edema_verify.mol import GAUSS3, banded_jacobian, check_forcing, integrate, neumann_form
 from edema_verify.solution import DynamicSolution
 
 __all__ = ["solve_dynamic"]
@@ -50,9 +54,6 @@ class MOLSystem:
         self.beta = 1.0 / hb if math.isinf(G) else G / (1.0 + G * hb)
         self.coef = r[1:-1] ** 2 / np.diff(self.rc)
         self.M = s.M
-        gC = -self.V * self.Lp                            # ∇(Σ g): the constraint's gradient
-        gC[-1] -= self.beta
-        self.gradC = gC
         fo = s.forcing
         self.sourced = fo is not None and fo.mass is not None
         if self.sourced:                                       # manufactured source: cell integrals
@@ -60,22 +61,16 @@ class MOLSystem:
             h = np.diff(r)[:, None]
             self._qr = r[:-1, None] + h * x
             self._qw = h * wq * self._qr ** 2
-        # affine right-hand side ṗ = L p + b, built column by column
-        self.b = self._rhs(np.zeros(N))
-        self.L = np.column_stack([self._rhs(col) - self.b for col in np.eye(N)])
+        self.f = self.V * self.Lp * s.Y
+        self.A = banded_jacobian(lambda p: self.g(p) - self.f, N, 1)      # g(p) = A p + f
+        self.gradC = np.asarray(self.A.sum(axis=0)).ravel()    # ∇(Σ g): the constraint's gradient
+        self.form = neumann_form(sp.diags(self.V), self.A, self.f, self.V, self.M)
 
     def g(self, p):
         F = np.zeros(self.N + 1)
         F[1:-1] = self.coef * np.diff(p)
         F[-1] = -self.beta * p[-1]
         return np.diff(F) + self.V * self.Lp * (self.scene.Y - p)
-
-    def _rhs(self, p):
-        w = self.M * self.g(p) / self.V
-        return w - (self.gradC @ w) / self.gradC.sum()
-
-    def rhs(self, t, p):
-        return self.L @ p + self.b
 
     def Q(self, t, rate=False):
         """∫ r² q dr per cell (``rate``: of ∂t q)."""
@@ -84,9 +79,8 @@ class MOLSystem:
         return (fn(self._qr, self.Lp[:, None], t) * self._qw).sum(axis=1)
 
     def source(self, t):
-        """The manufactured source's part of ṗ, keeping Σ (g + Q) = 0 invariant."""
-        wq = self.M * self.Q(t) / self.V
-        return wq - (self.gradC @ wq + self.Q(t, rate=True).sum()) / self.gradC.sum()
+        """s(t) of the bordered system (:func:`~edema_verify.mol.neumann_form`)."""
+        return self.form.source(self.Q(t), self.Q(t, rate=True))
 
     def consistent_start(self):
         """Uniform p₀ with Σ g(p₀) = 0 (u = 0, so e = 0 and p is uniform); with a
@@ -132,9 +126,8 @@ class MOLSystem:
         return {"u": u, "du": du, "p": p, "dp": dp, "e": e}
 
     def steady(self):
-        """The discrete steady state: g(p) = 0 (a linear solve)."""
-        A = np.column_stack([self.g(col) - self.g(np.zeros(self.N)) for col in np.eye(self.N)])
-        return np.linalg.solve(A, -self.g(np.zeros(self.N)))
+        """The discrete steady state: g(p) = 0 (a tridiagonal solve)."""
+        return spla.spsolve(self.A, -self.f)
 
 
 def solve_dynamic(scene, n, rtol=1e-8, atol=None):
@@ -145,9 +138,8 @@ def solve_dynamic(scene, n, rtol=1e-8, atol=None):
     p0 = sysm.consistent_start()
     atol = 1e-3 * rtol * max(abs(scene.Y), 1e-300) if atol is None else atol
     t1 = time.perf_counter()
-    res = integrate_affine(sysm.L, sysm.b, p0, scene.t_end, rtol, atol, p_inf=sysm.steady(),
-                           source=sysm.source if sysm.sourced else None,
-                           name="fd (method of lines)")
+    res = integrate(sysm.form, p0, sysm.steady(), scene.t_end, rtol, atol,
+                    source=sysm.source if sysm.sourced else None, name="fd (method of lines)")
     t2 = time.perf_counter()
     drift = float(np.max(np.abs([sysm.g(res.y[:, k]).sum() + (sysm.Q(t).sum() if sysm.sourced else 0.0)
                                  for k, t in enumerate(res.t)])))
@@ -158,4 +150,4 @@ def solve_dynamic(scene, n, rtol=1e-8, atol=None):
                                         "steps": int(res.t.size - 1), "constraint_drift": drift,
                                         "initial_values": (f"consistent uniform p0 = {p0[0]:.6g} (u = 0)" if not scene.forced
                                                            else "prescribed p(r, 0), shifted onto the constraint"),
-                                        "integrator": "scipy BDF on the index-reduced ODE"})
+                                        "integrator": "scipy BDF, sparse bordered mass-matrix form"})

@@ -11,17 +11,19 @@ V = 1/3: u is eliminated exactly, u(r) = r⁻² ∫₀^r s² e ds. The mass bala
 
 The matrix E = Mm − w wᵀ/V is singular with the constants as null space
 (Mm 1 = w), so for Γ < ∞ this is an index-1 DAE whose hidden constraint is
-1ᵀ(A p + f) = 0 (everything that enters leaves through r = 1). It is reduced
-exactly as in fd: ṗ = z − (gᵀz / gᵀ1) 1 with z = M Mm⁻¹ (A p + f) and g = Aᵀ1,
-which keeps the (linear) constraint invariant; the consistent start is the
-uniform p₀ = Y ∫ r² Lp / (∫ r² Lp + Γ) (u = 0 ⇒ e = 0 ⇒ p uniform).
+1ᵀ(A p + f) = 0 (everything that enters leaves through r = 1); it is written
+as the sparse bordered system of :func:`edema_verify.mol.neumann_form`
+(p = q + α 1, c = −α), which keeps the (linear) constraint invariant; the
+consistent start is the uniform p₀ = Y ∫ r² Lp / (∫ r² Lp + Γ)
+(u = 0 ⇒ e = 0 ⇒ p uniform).
 For Γ = ∞, p(1) = 0 is a Dirichlet condition; the test functions vanish at
-r = 1, the free block E_ff is regular (Sherman–Morrison on Mm_ff), and the
-system is an ODE that starts exactly from the paper's zero state: the discrete
-fast mode (rate ∝ 1/h) carries the initial layer that the continuous DAE
-resolves by a jump. Both reduced systems are affine with a constant (dense)
-Jacobian; scipy's BDF integrates them with error control (in deviation
-variables, :mod:`edema_verify.mol`).
+r = 1, the free block E_ff is regular, and the system is an ODE in (p, c)
+(:func:`edema_verify.mol.dirichlet_form`) that starts exactly from the paper's
+zero state: the discrete fast mode (rate ∝ 1/h) carries the initial layer that
+the continuous DAE resolves by a jump. Both are linear with constant sparse
+matrices (banded blocks bordered by one row and one column); scipy's BDF
+integrates them with the mass matrix handled exactly, in deviation variables
+(:mod:`edema_verify.mol`), so a step costs O(n).
 """
 from __future__ import annotations
 
@@ -32,7 +34,7 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from edema_verify.grids import layer_grid
-from edema_verify.mol import check_forcing, integrate_affine
+from edema_verify.mol import check_forcing, dirichlet_form, integrate, neumann_form
 from edema_verify.solution import DynamicSolution
 
 from .fem import at, element_of, element_values
@@ -91,25 +93,12 @@ class FEMMOLSystem:
         else:
             self.free = np.arange(n)
         fr = self.free
-        Aff = A[fr][:, fr].toarray()
-        lu = spla.splu(Mm[fr][:, fr].tocsc())
-        X = lu.solve(Aff)                              # Mm_ff⁻¹ A_ff
-        xf = lu.solve(f[fr])
-        self._lu = lu
         if math.isinf(G):
-            wf = self.w[fr]
-            y = lu.solve(wf)
-            den = self.V - wf @ y                      # > 0: 1 is not in the test space
-            self._y, self._den = y, den
-            self.L = self.M * (X + np.outer(y, wf @ X) / den)
-            self.b = self.M * (xf + y * (wf @ xf) / den)
+            self.form = dirichlet_form(Mm[fr][:, fr], A[fr][:, fr], f[fr], self.w[fr], self.M, self.V)
             self.gradC = None
         else:
-            g = np.asarray(A.sum(axis=0)).ravel()      # ∇ of the constraint 1ᵀ(A p + f)
-            Z, zb = self.M * X, self.M * xf
-            self.L = Z - np.outer(np.ones(n), g @ Z) / g.sum()
-            self.b = zb - (g @ zb) / g.sum()
-            self.gradC = g
+            self.form = neumann_form(Mm, A, f, self.w, self.M)
+            self.gradC = np.asarray(A.sum(axis=0)).ravel()    # ∇ of the constraint 1ᵀ(A p + f)
 
     def load(self, t, rate=False):
         """∫ r² q φ_i dr (``rate``: of ∂t q)."""
@@ -117,16 +106,8 @@ class FEMMOLSystem:
         return self._Bq @ (fo.q_rate if rate else fo.q)(self._qx, self._qlp, t)
 
     def source(self, t):
-        """The manufactured source's part of ṗ (Γ < ∞: keeping 1ᵀ(A p + f + f_q) = 0)."""
-        fq = self.load(t)[self.free]
-        if self.gradC is None:
-            return self.M * (self._lu.solve(fq) + self._y * (self._y @ fq) / self._den)
-        z = self.M * self._lu.solve(fq)
-        g = self.gradC
-        return z - (g @ z + self.load(t, rate=True).sum()) / g.sum()
-
-    def rhs(self, t, p):
-        return self.L @ p + self.b
+        """s(t) of the bordered system (Γ < ∞: keeping 1ᵀ(A p + f + f_q) = 0)."""
+        return self.form.source(self.load(t)[self.free], self.load(t, rate=True)[self.free])
 
     def full(self, P):
         """States (nt, n_free) → all nodal values (nt, ndofs) (p(1) = 0 when Γ = ∞)."""
@@ -200,8 +181,8 @@ def solve_dynamic(scene, n, degree=2, rtol=1e-8, atol=None, name="fem"):
     p0 = sysm.consistent_start()
     atol = 1e-3 * rtol * max(abs(scene.Y), 1e-300) if atol is None else atol
     t1 = time.perf_counter()
-    res = integrate_affine(sysm.L, sysm.b, p0, scene.t_end, rtol, atol, p_inf=sysm.steady(),
-                           source=sysm.source if sysm.sourced else None, name=f"{name} (method of lines)")
+    res = integrate(sysm.form, p0, sysm.steady(), scene.t_end, rtol, atol,
+                    source=sysm.source if sysm.sourced else None, name=f"{name} (method of lines)")
     t2 = time.perf_counter()
     if sysm.gradC is not None:
         drift = float(np.max(np.abs(sysm.constraint(res.y.T, res.t)))) / max(float(np.abs(sysm.f).sum()), 1e-300)
@@ -218,4 +199,4 @@ def solve_dynamic(scene, n, degree=2, rtol=1e-8, atol=None, name="fem"):
                            diagnostics={"nfev": int(res.nfev), "njev": int(res.njev), "nlu": int(res.nlu),
                                         "steps": int(res.t.size - 1), "constraint_drift": drift,
                                         "initial_values": start,
-                                        "integrator": "scipy BDF on the index-reduced ODE"})
+                                        "integrator": "scipy BDF, sparse bordered mass-matrix form"})

@@ -1,18 +1,38 @@
 """Time integration shared by the method-of-lines backends (fd and fem dynamics).
 
-Both reduce Appendix A's DAE exactly to an affine ODE ṗ = L p + b with a
-constant Jacobian L. It is integrated in deviation variables d = p − p∞
-(L p∞ + b = 0), ḋ = L d, by scipy's BDF (variable order and step, error
-control): the rounding noise of L d then shrinks with d, where that of L p + b
-would stay at eps·‖L‖·|p| and stall BDF's Newton test at tight tolerances.
+Both discretise Appendix A as  (1/M)(Mm ṗ + ċ w) = A p + f (+ f_q(t)),
+c = −wᵀp/V (u eliminated exactly, u(1) = 0), with sparse Mm, A and
+w = Mm 1 (fd: Mm = diag(V_i); fem: the r²-weighted Galerkin mass matrix).
+:func:`neumann_form` and :func:`dirichlet_form` turn it into a linear system
+
+    𝓜 ẏ = K y + b + s(t),   p = T y,
+
+with y = (p, c), a constant, regular, sparse 𝓜 and a sparse K: the rank-one
+coupling through c(t) is carried by c as one extra unknown (its row is a
+differentiated linear constraint) instead of being eliminated into a dense
+Jacobian. :func:`integrate` integrates it by
+scipy's BDF (variable order and step, error control, dense output) with the
+mass matrix handled exactly (:func:`mass_bdf`), in deviation variables
+d = y − y∞ (K y∞ + b = 0), 𝓜 ḋ = K d + s(t): the rounding noise of K d then
+shrinks with d, where that of K y + b would stay at eps·‖K‖·|y| and stall
+BDF's Newton test at tight tolerances. :class:`MassBDF` relies on three
+attributes of scipy's BDF (``I``, ``lu``, ``solve_lu``); it checks them and
+fails loudly if a scipy release changes them, and a test compares it with BDF
+on the dense ODE ẏ = 𝓜⁻¹K y.
 """
 from __future__ import annotations
 
+import functools
+from dataclasses import dataclass
+from typing import Callable
+
 import numpy as np
+import scipy.sparse as sp
 
 from .newton import ConvergenceError
 
-__all__ = ["integrate_affine", "AffineTrajectory", "check_forcing", "GAUSS3"]
+__all__ = ["MassForm", "neumann_form", "dirichlet_form", "banded_jacobian", "integrate", "prepare", "banded_lu", "mass_bdf",
+           "Trajectory", "check_forcing", "GAUSS3"]
 
 #: 3-point Gauss–Legendre on [0, 1] (cell integrals of manufactured sources)
 GAUSS3 = ((1 - np.sqrt(3 / 5)) / 2, 0.5, (1 + np.sqrt(3 / 5)) / 2), (5 / 18, 8 / 18, 5 / 18)
@@ -31,36 +51,181 @@ def check_forcing(scene, backend):
         raise Unsupported(f"backend {backend!r}: a dynamic mass forcing needs its time derivative (mass_rate)")
 
 
-class _Shifted:
-    def __init__(self, sol, shift):
-        self._sol, self._shift = sol, shift
+def banded_jacobian(g: Callable, n: int, bandwidth: int) -> sp.csc_matrix:
+    """The (constant) matrix of an affine map g on Rⁿ whose rows couple at most
+    ``bandwidth`` neighbours each side, from 2·bandwidth + 2 evaluations
+    (columns j ≡ k mod 2·bandwidth + 1 never share a row)."""
+    g0 = g(np.zeros(n))
+    width = 2 * bandwidth + 1
+    rows, cols, vals = [], [], []
+    i = np.arange(n)
+    for k in range(width):
+        probe = np.zeros(n)
+        probe[k::width] = 1.0
+        col = g(probe) - g0
+        for off in range(-bandwidth, bandwidth + 1):
+            j = i + off
+            ok = (j >= 0) & (j < n) & (j % width == k)
+            rows.append(i[ok]), cols.append(j[ok]), vals.append(col[ok])
+    rows, cols, vals = (np.concatenate(v) for v in (rows, cols, vals))
+    keep = vals != 0.0
+    return sp.csc_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, n))
+
+
+@dataclass
+class MassForm:
+    """𝓜 ẏ = K y + b + s(t), p = T y; ``state(p)`` is a y with T y = p, and
+    ``source(fq, fq_rate)`` maps a mass source (its load vector and that of ∂t q) to s."""
+    mass: sp.csc_matrix
+    K: sp.csc_matrix
+    b: np.ndarray
+    T: sp.csr_matrix
+    state: Callable
+    source: Callable
+    kind: str
+
+
+def neumann_form(Mm, A, f, w, M) -> MassForm:
+    """Γ̄ < ∞ (and the fd cell scheme at any Γ̄): the constants span the null space of
+    Mm − w wᵀ/V, so the DAE has index 1 with the hidden constraint 1ᵀ(A p + f + f_q) = 0
+    (everything that enters leaves through r = 1). With y = (p, c),
+
+        (1/M)(Mm ṗ + ċ w) = A p + f + f_q,   1ᵀA ṗ = −1ᵀ ḟ_q,
+
+    the second row being the time derivative of the hidden constraint, a linear
+    invariant that BDF keeps to rounding (the start lies on it). Summing the first
+    rows then gives d/dt (c + wᵀp/V) = 0 (Mm 1 = w): c's definition is kept too.
+    𝓜 is regular (its Schur complement is −1ᵀA 1 > 0); it is sparse, bordered
+    by the column w and the row 1ᵀA: O(n) nonzeros."""
+    n = f.size
+    A = sp.csc_matrix(A)
+    rA = A.T @ np.ones(n)
+    if not float(rA.sum()) < 0.0:
+        raise ConvergenceError("dynamic scene with Lp̄ ≡ 0 and Γ̄ = 0: no fluid leaves or enters, "
+                               "the pressure level is undetermined")
+    return _bordered(Mm, A, f, w, M, float(w.sum()), sp.csr_matrix(rA[None, :]), sp.csr_matrix((1, 1)),
+                     lambda fq, fq_rate: np.concatenate([fq, [-float(np.sum(fq_rate))]]), "neumann")
+
+
+def dirichlet_form(Mm, A, f, w, M, V) -> MassForm:
+    """Γ̄ = ∞ with p(1) = 0 imposed (fem): the free block of Mm − w wᵀ/V is regular
+    (1 is not in the test space), the system is an ODE in y = (p, c),
+
+        (1/M)(Mm ṗ + ċ w) = A p + f + f_q,   ċ + wᵀṗ/V = 0,
+
+    the second row being c = −wᵀp/V differentiated (linear, kept to rounding)."""
+    return _bordered(Mm, A, f, w, M, V, sp.csr_matrix(w[None, :] / V), sp.csr_matrix([[1.0]]),
+                     lambda fq, fq_rate: np.concatenate([fq, [0.0]]), "dirichlet")
+
+
+def _bordered(Mm, A, f, w, M, V, row, corner, source, kind) -> MassForm:
+    """𝓜 = [[Mm/M, w/M], [row, corner]], K = [[A, 0], [0, 0]], y = (p, c), c = −wᵀp/V."""
+    n = f.size
+    mass = sp.bmat([[sp.csc_matrix(Mm) / M, sp.csc_matrix(w[:, None] / M)], [row, corner]], format="csc")
+    K = sp.bmat([[sp.csc_matrix(A), None], [None, sp.csc_matrix((1, 1))]], format="csc")
+    T = sp.hstack([sp.identity(n, format="csr"), sp.csr_matrix((n, 1))], format="csr")
+
+    def state(p):
+        return np.concatenate([p, [-float(w @ p) / V]])
+
+    return MassForm(mass, K, np.concatenate([f, [0.0]]), T, state, source, kind)
+
+
+@functools.lru_cache(maxsize=None)
+def mass_bdf():
+    """The :class:`MassBDF` solver class (scipy imported on first use)."""
+    from scipy.integrate import BDF
+
+    class MassBDF(BDF):
+        """scipy's BDF for 𝓜 ẏ = F(t, y) with a constant regular sparse 𝓜 and a constant
+        sparse ``jac`` = ∂F/∂y = K; ``fun`` returns ẏ = 𝓜⁻¹F. scipy's Newton iteration solves
+        (I − cJ) Δ = r with J = ∂ẏ/∂y = 𝓜⁻¹K; here the factorised matrix is the sparse
+        pencil 𝓜 − cK and r is mapped to 𝓜 r, which is the same Newton step."""
+
+        def __init__(self, fun, t0, y0, t_bound, *, mass, **options):
+            super().__init__(fun, t0, y0, t_bound, **options)
+            if not (sp.issparse(self.J) and sp.issparse(getattr(self, "I", None))
+                    and callable(getattr(self, "solve_lu", None))):
+                raise RuntimeError("MassBDF: scipy's BDF no longer exposes its sparse Newton matrix "
+                                   "(I, J, solve_lu); the mass-matrix form needs updating")
+            mass = sp.csc_matrix(mass)
+            self.I = mass
+            self.solve_lu = lambda LU, b: LU.solve(mass @ b)
+            self.lu = self._factor
+
+        def _factor(self, A):
+            self.nlu += 1
+            return banded_lu(A)
+
+    return MassBDF
+
+
+class _Mapped:
+    def __init__(self, sol, T, shift):
+        self._sol, self._T, self._shift = sol, T, shift
 
     def __call__(self, t):
-        v = self._sol(t)
+        v = self._T @ self._sol(t)
         return v + (self._shift[:, None] if np.ndim(v) == 2 else self._shift)
 
 
-class AffineTrajectory:
-    """``t``, ``y`` (N, nt) and dense ``sol(t)`` in the original variables p, plus counters."""
+class Trajectory:
+    """``t``, ``y`` (n_p, nt) and dense ``sol(t)`` in the pressure unknowns p = T y, plus counters."""
 
-    def __init__(self, res, p_inf):
+    def __init__(self, res, form, y_inf, perm):
+        p_inf = np.asarray(form.T @ y_inf)
         self.t = res.t
         self.p_inf = p_inf
-        self.y = res.y + p_inf[:, None]
-        self.sol = _Shifted(res.sol, p_inf)
+        self._res, self._y_inf, self._inv = res, y_inf, np.argsort(perm)
+        Tz = form.T.tocsc()[:, perm]                       # p = T y = T[:, perm] z
+        self.y = Tz @ res.y + p_inf[:, None]
+        self.sol = _Mapped(res.sol, Tz, p_inf)
         self.nfev, self.njev, self.nlu = int(res.nfev), int(res.njev), int(res.nlu)
         self.message = res.message
 
+    def states(self, t):
+        """The full states y = (p, c) at times t, shape (m, len(t))."""
+        return self._res.sol(np.atleast_1d(t))[self._inv] + self._y_inf[:, None]
 
-def integrate_affine(L, b, p0, t_end, rtol, atol, p_inf=None, source=None, name="method of lines"):
-    """Integrate ṗ = L p + b (+ source(t), a manufactured forcing) from p0 on [0, t_end];
-    raises ConvergenceError on failure."""
+
+def prepare(form: MassForm):
+    """(perm, 𝓜, K, row scale) as integrated: the unknowns z = y[perm] in reverse
+    Cuthill–McKee order of the interior block with c last, so that the Newton matrix
+    𝓜 − hK is banded plus one row and one column and its LU (no column reordering)
+    has O(n) fill; rows scaled by 1/max|𝓜 row| (fd cell rows scale like V_i ∝ r²h
+    over many decades, and unscaled, the LU's rounding in the small rows exceeded
+    BDF's Newton test at tight rtol)."""
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+    m = form.mass.shape[0]
+    inner = (abs(form.mass) + abs(form.K)).tocsr()[: m - 1, : m - 1]
+    perm = np.append(np.asarray(reverse_cuthill_mckee(inner, symmetric_mode=True)), m - 1)
+    mass = form.mass.tocsr()[perm][:, perm]
+    K = form.K.tocsr()[perm][:, perm]
+    rs = 1.0 / np.asarray(abs(mass).max(axis=1).todense()).ravel()
+    return perm, (sp.diags(rs) @ mass).tocsc(), (sp.diags(rs) @ K).tocsc(), rs
+
+
+def banded_lu(A):
+    """SuperLU of a matrix from :func:`prepare`: no column reordering (the unknowns come
+    banded, c last) and threshold pivoting (0.1), so that the border row is not pivoted
+    into the band: O(n) fill."""
+    from scipy.sparse.linalg import splu
+    return splu(sp.csc_matrix(A), permc_spec="NATURAL", diag_pivot_thresh=0.1)
+
+
+def integrate(form: MassForm, p0, p_inf, t_end, rtol, atol, source=None, name="method of lines") -> Trajectory:
+    """Integrate 𝓜 ẏ = K y + b (+ s(t) = ``source(t)``) from y = state(p0) on [0, t_end]
+    (p_inf: the steady pressure unknowns, A p∞ + f = 0); raises ConvergenceError on failure."""
     from scipy.integrate import solve_ivp
-    if p_inf is None:
-        p_inf = np.linalg.solve(L, -b)
-    rhs = (lambda t, d: L @ d) if source is None else (lambda t, d: L @ d + source(t))
-    res = solve_ivp(rhs, (0.0, float(t_end)), np.asarray(p0) - p_inf, method="BDF", jac=L,
-                    rtol=rtol, atol=atol, dense_output=True)
+    y_inf = form.state(np.asarray(p_inf, dtype=float))
+    perm, mass, K, rs = prepare(form)
+    lu = banded_lu(mass)
+    if source is None:
+        rhs = lambda t, z: lu.solve(K @ z)
+    else:
+        rhs = lambda t, z: lu.solve(K @ z + rs * source(t)[perm])
+    res = solve_ivp(rhs, (0.0, float(t_end)), (form.state(np.asarray(p0, dtype=float)) - y_inf)[perm],
+                    method=mass_bdf(), mass=mass, jac=K, rtol=rtol, atol=atol, dense_output=True)
     if not res.success:
         raise ConvergenceError(f"{name}: BDF failed: {res.message}")
-    return AffineTrajectory(res, p_inf)
+    return Trajectory(res, form, y_inf, perm)

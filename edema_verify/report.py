@@ -164,7 +164,8 @@ def _spectral_plot(rows, path):
 
 # ---- dynamics: comparison, work-precision, time error ---------------------------
 DYN_TIMES = np.array([1e-3, 1e-2, 0.1, 1.0])
-DYN_SETTINGS = {"fd": [50, 100, 200, 400], "fem-p1": [25, 50, 100, 200, 400], "fem": [12, 25, 50, 100, 200]}
+DYN_SETTINGS = {"fd": [100, 200, 400, 800, 1600, 3200], "fem-p1": [50, 100, 200, 400, 800, 1600],
+                "fem": [12, 25, 50, 100, 200, 400]}
 
 
 def _dynamic_comparison():
@@ -175,7 +176,7 @@ def _dynamic_comparison():
     sc = named_scene("fig5", Lp=1.0, t_end=1.0)
     ref = LaplaceReference(1.0)
     cen = {"exact": (ref.p0(DYN_TIMES), ref.e0(DYN_TIMES))}
-    sols = {"fd": solve(sc, "fd", n=400, rtol=1e-10), "fem": solve(sc, "fem", n=200, rtol=1e-10)}
+    sols = {"fd": solve(sc, "fd", n=3200, rtol=1e-10), "fem": solve(sc, "fem", n=200, rtol=1e-10)}
     for k, v in sols.items():
         cen[k] = v.centre(DYN_TIMES)
     names_ = list(cen)
@@ -186,7 +187,7 @@ def _dynamic_comparison():
                          "rel_diff_u": float(np.max(np.abs(cen[a][1] - cen[b][1]) / np.abs(cen[b][1])))})
     sc2 = named_scene("fig5").replace(gamma=2.0, edges=(0.2,), Lp=(10.0, 0.1), t_end=1.0)
     R = np.linspace(0, 1, 401)
-    a, b = solve(sc2, "fd", n=400, rtol=1e-10).eval(R, DYN_TIMES), solve(sc2, "fem", n=200, rtol=1e-10).eval(R, DYN_TIMES)
+    a, b = solve(sc2, "fd", n=3200, rtol=1e-10).eval(R, DYN_TIMES), solve(sc2, "fem", n=200, rtol=1e-10).eval(R, DYN_TIMES)
     d = {k: float(np.max(np.abs(a[k] - b[k]))) / float(np.max(np.abs(b[k]))) for k in ("p", "u")}
     rows.append({"scene": "layered Lp̄ = 10 / 0.1, Γ̄ = 2: p(r,t), u(r,t)", "a": "fd", "b": "fem",
                  "rel_diff_p": d["p"], "rel_diff_u": d["u"]})
@@ -577,9 +578,9 @@ def _build(tmp, out, quick, executor, t_start):
     _fig4(fig4_rows, os.path.join(tmp, "fig4.png"))
 
     _log("dynamics: Fig 5 and Fig 6 (fd and fem method of lines against the Laplace-space reference)")
-    dyn5 = _map(executor, _dyn_task, [0.01, 1.0, 100.0], [200] * 3)
+    dyn5 = _map(executor, _dyn_task, [0.01, 1.0, 100.0], [800] * 3)
     lp6 = [float(x) for x in np.logspace(-2, 3, 6 if quick else 11)]
-    dyn6 = _map(executor, _dyn_task, lp6, [800 if x >= 500 else 400 for x in lp6])
+    dyn6 = _map(executor, _dyn_task, lp6, [1600] * len(lp6))
     fits = {}
     for key, sel in (("low", lambda x: x <= 0.1), ("high", lambda x: x >= 100)):
         pts = [(r["Lp"], r["t_ss"]) for r in dyn6 if sel(r["Lp"])]
@@ -688,8 +689,8 @@ def _markdown(claims, comparison, wp, studies, stiff_rows, env, wall, quick, wp_
          f"{'Quick' if quick else 'Full'} run, {wall:.1f} s wall time.", "",
          "## 1. Paper figures", "", "![Fig 3](fig3.png)", "", "![Fig 4](fig4.png)", "", "![Fig 7](fig7.png)", "",
          "![Fig 5](fig5.png)", "", "![Fig 6](fig6.png)", "",
-         "Dynamics: fd and fem (P2) method of lines — u eliminated exactly, scipy BDF on the index-reduced "
-         "DAE, consistent initial pressure; see `backends/fd_dynamic.py`, `backends/fem_dynamic.py` — against "
+         "Dynamics: fd and fem (P2) method of lines — u eliminated exactly, scipy BDF with a sparse bordered "
+         "mass matrix (O(n) per step), consistent initial pressure; see `backends/fd_dynamic.py`, `backends/fem_dynamic.py` — against "
          "the Laplace-space exact solution (Talbot inversion).", "",
          "## 2. Cross-backend comparison (each backend at its finest tolerance)", "",
          "| scene | a | b | max rel. diff p | max rel. diff u |", "|---|---|---|---|---|"]

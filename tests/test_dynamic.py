@@ -119,3 +119,55 @@ def test_fd_and_fem_agree_on_robin_and_layered_dynamics(gamma, edges, Lp):
     steady = ExactSmallStrain(sc.replace(regime="steady", t_end=None)).eval(R)
     late = a.eval(R, [30.0])
     assert np.max(np.abs(late["p"][0] - steady["p"])) < 1e-6 * max(1.0, np.max(np.abs(steady["p"])))
+
+
+@pytest.mark.parametrize("Lp", [0.01, 1.0, 100.0])
+def test_fd_fine_grid_meets_the_reference_to_1e_5(Lp):
+    """The issue's bar at a fine setting: fd n = 3200 (about 1 s with the sparse form) is
+    within 1e-5 of the Laplace reference in p(0, t) and e(0, t) for t ∈ [1e-3, 1]
+    (measured ≤ 6e-6; second order, the worst point is p(0, 1e-3), where p is tiny)."""
+    ref = LaplaceReference(Lp)
+    t = np.logspace(-3, 0, 7)
+    p, e = solve(named_scene("fig5", Lp=Lp, t_end=1.0), "fd", n=3200, rtol=1e-10).centre(t)
+    assert np.max(np.abs(p / ref.p0(t) - 1)) < 1e-5
+    assert np.max(np.abs(e / ref.e0(t) - 1)) < 1e-5
+
+
+def _systems():
+    from edema_verify.backends.fd_dynamic import MOLSystem
+    from edema_verify.backends.fem_dynamic import FEMMOLSystem
+    from edema_verify.grids import layer_grid
+    layered = named_scene("fig5").replace(gamma=2.0, edges=(0.2,), Lp=(10.0, 0.1), t_end=1.0)
+    for sc in (named_scene("fig5", Lp=3.0, t_end=1.0), layered):
+        yield "fd", MOLSystem(sc, layer_grid(sc, 60))
+        yield "fem", FEMMOLSystem(sc, layer_grid(sc, 30), 2)
+
+
+@pytest.mark.parametrize("k", range(4))
+def test_mass_form_is_sparse_and_integrates_like_the_dense_ode(k):
+    """The bordered (p, c) form has O(n) nonzeros (banded blocks + one row + one column),
+    and BDF with its mass matrix follows the same trajectory as BDF on the dense ODE
+    ẏ = 𝓜⁻¹K y (the old elimination), both at rtol 1e-10."""
+    from scipy.integrate import solve_ivp
+    from edema_verify.mol import integrate
+    name, sysm = list(_systems())[k]
+    form = sysm.form
+    m = form.mass.shape[0]
+    assert form.mass.nnz + form.K.nnz <= 12 * m
+    from edema_verify.mol import banded_lu, prepare
+    _, mass, K, _ = prepare(form)
+    for h in (1e-6, 1e-2, 1.0):     # the Newton matrix, factorised as integrate does: O(n) fill
+        lu = banded_lu(mass - h * K)
+        assert lu.L.nnz + lu.U.nnz <= 12 * m, (name, h, lu.L.nnz + lu.U.nnz)
+    p0, pinf = sysm.consistent_start(), sysm.steady()
+    tr = integrate(form, p0, pinf, 1.0, 1e-10, 1e-13)
+    y_inf = form.state(pinf)
+    J = np.linalg.solve(form.mass.toarray(), form.K.toarray())
+    dense = solve_ivp(lambda t, d: J @ d, (0.0, 1.0), form.state(p0) - y_inf, method="BDF", jac=J,
+                      rtol=1e-10, atol=1e-13, dense_output=True)
+    t = np.array([1e-3, 1e-2, 0.1, 1.0])
+    a, b = tr.sol(t), form.T @ dense.sol(t) + pinf[:, None]
+    assert np.max(np.abs(a - b)) <= 1e-7 * np.max(np.abs(b)), name
+    Y = tr.states(t)                  # the extra unknown c keeps its definition c = −wᵀp/V
+    c_def = np.array([form.state(Y[:-1, j])[-1] for j in range(t.size)])
+    assert np.max(np.abs(Y[-1] - c_def)) <= 1e-12 * np.max(np.abs(Y[:-1])), name

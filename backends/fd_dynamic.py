@@ -35,7 +35,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from edema_verify.grids import layer_grid
-from edema_verify.mol import GAUSS3, banded_jacobian, check_forcing, integrate, neumann_form
+from edema_verify.mol import GAUSS3, check_forcing, integrate, neumann_form, onto_constraint
+from edema_verify.newton import complex_step_jacobian
 from edema_verify.solution import DynamicSolution
 
 __all__ = ["solve_dynamic"]
@@ -62,12 +63,12 @@ class MOLSystem:
             self._qr = r[:-1, None] + h * x
             self._qw = h * wq * self._qr ** 2
         self.f = self.V * self.Lp * s.Y
-        self.A = banded_jacobian(lambda p: self.g(p) - self.f, N, 1)      # g(p) = A p + f
-        self.gradC = np.asarray(self.A.sum(axis=0)).ravel()    # ∇(Σ g): the constraint's gradient
+        tri = sp.diags([np.ones(N - 1), np.ones(N), np.ones(N - 1)], [-1, 0, 1])
+        self.A = complex_step_jacobian(self.g, np.zeros(N), tri, [np.arange(k, N, 3) for k in range(3)])  # g = A p + f
         self.form = neumann_form(sp.diags(self.V), self.A, self.f, self.V, self.M)
 
     def g(self, p):
-        F = np.zeros(self.N + 1)
+        F = np.zeros(self.N + 1, dtype=np.result_type(p, float))
         F[1:-1] = self.coef * np.diff(p)
         F[-1] = -self.beta * p[-1]
         return np.diff(F) + self.V * self.Lp * (self.scene.Y - p)
@@ -80,7 +81,7 @@ class MOLSystem:
 
     def source(self, t):
         """s(t) of the bordered system (:func:`~edema_verify.mol.neumann_form`)."""
-        return self.form.source(self.Q(t), self.Q(t, rate=True))
+        return self.form.source(self.Q(t), lambda: self.Q(t, rate=True))
 
     def consistent_start(self):
         """Uniform p₀ with Σ g(p₀) = 0 (u = 0, so e = 0 and p is uniform); with a
@@ -88,12 +89,8 @@ class MOLSystem:
         fo = self.scene.forcing
         if fo is not None and fo.p_initial is not None:
             p = np.asarray(fo.p_initial(self.rc), dtype=float)
-            extra = self.Q(0.0).sum() if self.sourced else 0.0
-            return p - (self.g(p).sum() + extra) / self.gradC.sum()
-        one = np.ones(self.N)
-        s0 = self.g(np.zeros(self.N)).sum()
-        s1 = self.g(one).sum() - s0
-        return -s0 / s1 * one
+            return onto_constraint(self.A, self.f, p, self.Q(0.0).sum() if self.sourced else 0.0)
+        return onto_constraint(self.A, self.f, np.zeros(self.N))
 
     def c(self, p):
         return -np.tensordot(self.V, p, axes=(0, 0)) / self.V.sum()

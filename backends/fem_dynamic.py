@@ -34,7 +34,7 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from edema_verify.grids import layer_grid
-from edema_verify.mol import check_forcing, dirichlet_form, integrate, neumann_form
+from edema_verify.mol import check_forcing, dirichlet_form, integrate, neumann_form, onto_constraint
 from edema_verify.solution import DynamicSolution
 
 from .fem import at, element_of, element_values
@@ -107,7 +107,7 @@ class FEMMOLSystem:
 
     def source(self, t):
         """s(t) of the bordered system (Γ < ∞: keeping 1ᵀ(A p + f + f_q) = 0)."""
-        return self.form.source(self.load(t)[self.free], self.load(t, rate=True)[self.free])
+        return self.form.source(self.load(t)[self.free], lambda: self.load(t, rate=True))
 
     def full(self, P):
         """States (nt, n_free) → all nodal values (nt, ndofs) (p(1) = 0 when Γ = ∞)."""
@@ -119,21 +119,19 @@ class FEMMOLSystem:
         """Zero (Γ = ∞) or the uniform p₀ on the constraint; a prescribed p(r, 0) is
         interpolated and, for Γ < ∞, shifted onto 1ᵀ(A p + f + f_q) = 0."""
         fo = self.scene.forcing
-        one = np.ones(self.ndofs)
         if fo is not None and fo.p_initial is not None:
             p = np.asarray(fo.p_initial(self._locs), dtype=float)
             if self.gradC is None:
                 return p[self.free]
-            extra = self.load(0.0).sum() if self.sourced else 0.0
-            return p - (one @ (self.A @ p) + one @ self.f + extra) / (one @ (self.A @ one))
+            return onto_constraint(self.A, self.f, p, self.load(0.0).sum() if self.sourced else 0.0)
         if self.gradC is None:
             return np.zeros(self.free.size)
-        return -(one @ self.f) / (one @ (self.A @ one)) * one
+        return onto_constraint(self.A, self.f, np.zeros(self.ndofs))
 
     def constraint(self, P, t=None):
         """1ᵀ(A p + f + f_q) per state (Γ < ∞): the hidden constraint, zero on the exact manifold."""
         Pf = self.full(np.atleast_2d(P))
-        C = Pf @ np.asarray(self.A.sum(axis=0)).ravel() + self.f.sum()
+        C = Pf @ self.gradC + self.f.sum()
         if t is not None and self.sourced:
             C = C + np.array([self.load(ti).sum() for ti in np.atleast_1d(t)])
         return C

@@ -5,7 +5,7 @@ c = −wᵀp/V (u eliminated exactly, u(1) = 0), with sparse Mm, A and
 w = Mm 1 (fd: Mm = diag(V_i); fem: the r²-weighted Galerkin mass matrix).
 :func:`neumann_form` and :func:`dirichlet_form` turn it into a linear system
 
-    𝓜 ẏ = K y + b + s(t),   p = T y,
+    𝓜 ẏ = K y + b + s(t),
 
 with y = (p, c), a constant, regular, sparse 𝓜 and a sparse K: the rank-one
 coupling through c(t) is carried by c as one extra unknown (its row is a
@@ -31,7 +31,7 @@ import scipy.sparse as sp
 
 from .newton import ConvergenceError
 
-__all__ = ["MassForm", "neumann_form", "dirichlet_form", "banded_jacobian", "integrate", "prepare", "banded_lu", "mass_bdf",
+__all__ = ["MassForm", "neumann_form", "dirichlet_form", "onto_constraint", "integrate", "prepare", "banded_lu", "mass_bdf",
            "Trajectory", "check_forcing", "GAUSS3"]
 
 #: 3-point Gauss–Legendre on [0, 1] (cell integrals of manufactured sources)
@@ -51,38 +51,22 @@ def check_forcing(scene, backend):
         raise Unsupported(f"backend {backend!r}: a dynamic mass forcing needs its time derivative (mass_rate)")
 
 
-def banded_jacobian(g: Callable, n: int, bandwidth: int) -> sp.csc_matrix:
-    """The (constant) matrix of an affine map g on Rⁿ whose rows couple at most
-    ``bandwidth`` neighbours each side, from 2·bandwidth + 2 evaluations
-    (columns j ≡ k mod 2·bandwidth + 1 never share a row)."""
-    g0 = g(np.zeros(n))
-    width = 2 * bandwidth + 1
-    rows, cols, vals = [], [], []
-    i = np.arange(n)
-    for k in range(width):
-        probe = np.zeros(n)
-        probe[k::width] = 1.0
-        col = g(probe) - g0
-        for off in range(-bandwidth, bandwidth + 1):
-            j = i + off
-            ok = (j >= 0) & (j < n) & (j % width == k)
-            rows.append(i[ok]), cols.append(j[ok]), vals.append(col[ok])
-    rows, cols, vals = (np.concatenate(v) for v in (rows, cols, vals))
-    keep = vals != 0.0
-    return sp.csc_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, n))
+def onto_constraint(A, f, p, extra=0.0):
+    """p shifted by a constant onto the hidden constraint 1ᵀ(A p + f) + extra = 0
+    (p = 0: the uniform start of u = 0, e = 0)."""
+    one = np.ones(f.size)
+    return p - (one @ (A @ p) + one @ f + extra) / (one @ (A @ one))
 
 
 @dataclass
 class MassForm:
-    """𝓜 ẏ = K y + b + s(t), p = T y; ``state(p)`` is a y with T y = p, and
-    ``source(fq, fq_rate)`` maps a mass source (its load vector and that of ∂t q) to s."""
+    """𝓜 ẏ = K y + b + s(t) in y = (p, c) (b = (f, 0) enters only through y∞);
+    ``state(p)`` is y with c = −wᵀp/V, and ``source(fq, fq_rate)`` maps a mass source
+    (its load vector, and a callable giving that of ∂t q) to s."""
     mass: sp.csc_matrix
     K: sp.csc_matrix
-    b: np.ndarray
-    T: sp.csr_matrix
     state: Callable
     source: Callable
-    kind: str
 
 
 def neumann_form(Mm, A, f, w, M) -> MassForm:
@@ -97,14 +81,10 @@ def neumann_form(Mm, A, f, w, M) -> MassForm:
     rows then gives d/dt (c + wᵀp/V) = 0 (Mm 1 = w): c's definition is kept too.
     𝓜 is regular (its Schur complement is −1ᵀA 1 > 0); it is sparse, bordered
     by the column w and the row 1ᵀA: O(n) nonzeros."""
-    n = f.size
     A = sp.csc_matrix(A)
-    rA = A.T @ np.ones(n)
-    if not float(rA.sum()) < 0.0:
-        raise ConvergenceError("dynamic scene with Lp̄ ≡ 0 and Γ̄ = 0: no fluid leaves or enters, "
-                               "the pressure level is undetermined")
-    return _bordered(Mm, A, f, w, M, float(w.sum()), sp.csr_matrix(rA[None, :]), sp.csr_matrix((1, 1)),
-                     lambda fq, fq_rate: np.concatenate([fq, [-float(np.sum(fq_rate))]]), "neumann")
+    rA = A.T @ np.ones(f.size)
+    return _bordered(Mm, A, w, M, float(w.sum()), sp.csr_matrix(rA[None, :]), sp.csr_matrix((1, 1)),
+                     lambda fq, fq_rate: np.concatenate([fq, [-float(np.sum(fq_rate()))]]))
 
 
 def dirichlet_form(Mm, A, f, w, M, V) -> MassForm:
@@ -114,21 +94,19 @@ def dirichlet_form(Mm, A, f, w, M, V) -> MassForm:
         (1/M)(Mm ṗ + ċ w) = A p + f + f_q,   ċ + wᵀṗ/V = 0,
 
     the second row being c = −wᵀp/V differentiated (linear, kept to rounding)."""
-    return _bordered(Mm, A, f, w, M, V, sp.csr_matrix(w[None, :] / V), sp.csr_matrix([[1.0]]),
-                     lambda fq, fq_rate: np.concatenate([fq, [0.0]]), "dirichlet")
+    return _bordered(Mm, A, w, M, V, sp.csr_matrix(w[None, :] / V), sp.csr_matrix([[1.0]]),
+                     lambda fq, fq_rate: np.concatenate([fq, [0.0]]))
 
 
-def _bordered(Mm, A, f, w, M, V, row, corner, source, kind) -> MassForm:
+def _bordered(Mm, A, w, M, V, row, corner, source) -> MassForm:
     """𝓜 = [[Mm/M, w/M], [row, corner]], K = [[A, 0], [0, 0]], y = (p, c), c = −wᵀp/V."""
-    n = f.size
     mass = sp.bmat([[sp.csc_matrix(Mm) / M, sp.csc_matrix(w[:, None] / M)], [row, corner]], format="csc")
     K = sp.bmat([[sp.csc_matrix(A), None], [None, sp.csc_matrix((1, 1))]], format="csc")
-    T = sp.hstack([sp.identity(n, format="csr"), sp.csr_matrix((n, 1))], format="csr")
 
     def state(p):
         return np.concatenate([p, [-float(w @ p) / V]])
 
-    return MassForm(mass, K, np.concatenate([f, [0.0]]), T, state, source, kind)
+    return MassForm(mass, K, state, source)
 
 
 @functools.lru_cache(maxsize=None)
@@ -160,32 +138,25 @@ def mass_bdf():
     return MassBDF
 
 
-class _Mapped:
-    def __init__(self, sol, T, shift):
-        self._sol, self._T, self._shift = sol, T, shift
-
-    def __call__(self, t):
-        v = self._T @ self._sol(t)
-        return v + (self._shift[:, None] if np.ndim(v) == 2 else self._shift)
-
-
 class Trajectory:
-    """``t``, ``y`` (n_p, nt) and dense ``sol(t)`` in the pressure unknowns p = T y, plus counters."""
+    """``t``, ``y`` (n_p, nt) and dense ``sol(t)`` in the pressure unknowns p, plus counters."""
 
-    def __init__(self, res, form, y_inf, perm):
-        p_inf = np.asarray(form.T @ y_inf)
+    def __init__(self, res, y_inf, perm):
         self.t = res.t
-        self.p_inf = p_inf
+        self.p_inf = y_inf[:-1]
         self._res, self._y_inf, self._inv = res, y_inf, np.argsort(perm)
-        Tz = form.T.tocsc()[:, perm]                       # p = T y = T[:, perm] z
-        self.y = Tz @ res.y + p_inf[:, None]
-        self.sol = _Mapped(res.sol, Tz, p_inf)
+        self.y = (res.y[self._inv] + y_inf[:, None])[:-1]
         self.nfev, self.njev, self.nlu = int(res.nfev), int(res.njev), int(res.nlu)
         self.message = res.message
 
     def states(self, t):
         """The full states y = (p, c) at times t, shape (m, len(t))."""
         return self._res.sol(np.atleast_1d(t))[self._inv] + self._y_inf[:, None]
+
+    def sol(self, t):
+        """p at t: shape (n_p,) for a scalar t, (n_p, len(t)) otherwise."""
+        Y = self.states(t)[:-1]
+        return Y if np.ndim(t) else Y[:, 0]
 
 
 def prepare(form: MassForm):
@@ -228,4 +199,4 @@ def integrate(form: MassForm, p0, p_inf, t_end, rtol, atol, source=None, name="m
                     method=mass_bdf(), mass=mass, jac=K, rtol=rtol, atol=atol, dense_output=True)
     if not res.success:
         raise ConvergenceError(f"{name}: BDF failed: {res.message}")
-    return Trajectory(res, form, y_inf, perm)
+    return Trajectory(res, y_inf, perm)

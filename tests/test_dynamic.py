@@ -166,7 +166,7 @@ def test_mass_form_is_sparse_and_integrates_like_the_dense_ode(k):
     dense = solve_ivp(lambda t, d: J @ d, (0.0, 1.0), form.state(p0) - y_inf, method="BDF", jac=J,
                       rtol=1e-10, atol=1e-13, dense_output=True)
     t = np.array([1e-3, 1e-2, 0.1, 1.0])
-    a, b = tr.sol(t), form.T @ dense.sol(t) + pinf[:, None]
+    a, b = tr.sol(t), dense.sol(t)[:-1] + pinf[:, None]
     assert np.max(np.abs(a - b)) <= 1e-7 * np.max(np.abs(b)), name
     Y = tr.states(t)                  # the extra unknown c keeps its definition c = −wᵀp/V
     c_def = np.array([form.state(Y[:-1, j])[-1] for j in range(t.size)])

@@ -111,17 +111,16 @@ class Solution:
         a, b = nodes[:-1, None], nodes[1:, None]
         Rq = (a + (b - a) * (x + 1) / 2).ravel()
         wq = ((b - a) / 2 * w).ravel()
-        e = self.eval(Rq)
-        er, et = physics.strains(Rq, e["u"], e["du"])
-        _, J, _ = physics.fluid_coefficients(er, et, s.kinematics)
+        Rall = np.append(Rq, 1.0)                  # the quadrature points, then R = 1
+        e = self.eval(Rall)
+        er, et = physics.strains(Rall, e["u"], e["du"])
+        m, Jall, _ = physics.fluid_coefficients(er, et, s.kinematics)
+        J, p = Jall[:-1], e["p"][:-1]
         Lp = s.lp_at(Rq)
-        src = J * Lp * (s.Y - e["p"]) + (s.f.q(Rq, Lp) if s.forced else 0.0)
+        src = J * Lp * (s.Y - p) + (s.f.q(Rq, Lp) if s.forced else 0.0)
         inflow = float(np.sum(wq * Rq ** 2 * src))
         scale = float(np.sum(wq * Rq ** 2 * np.abs(J * Lp * s.Y))) + abs(inflow)
-        end = self.eval(np.array([1.0]))
-        er1, et1 = physics.strains(np.array([1.0]), end["u"], end["du"])
-        m1, _, _ = physics.fluid_coefficients(er1, et1, s.kinematics)
-        outflow = float(-(m1 * end["dp"])[0])
+        outflow = float(-(m[-1] * e["dp"][-1]))
         scale = max(scale, 1e3 * np.finfo(float).tiny)     # subnormal loads: nothing to compare
         return {"inflow": inflow, "outflow": outflow, "mismatch": abs(inflow - outflow) / scale}
 
@@ -197,7 +196,7 @@ class DynamicSolution:
         pinf = float(self.system.fields_at(self.steady[None, :], np.array([0.0]))["p"][0, 0])
         h = lambda t: abs(float(self.centre(t)[0][0]) - pinf) - pinf / math.e
         ts = self.ode.t
-        vals = [h(t) for t in ts]
+        vals = np.abs(self.centre(ts)[0] - pinf) - pinf / math.e      # one batched evaluation
         for a, b, va, vb in zip(ts, ts[1:], vals, vals[1:]):
             if va > 0 >= vb:
                 return float(brentq(h, a, b, xtol=1e-14, rtol=1e-12))

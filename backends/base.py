@@ -1,22 +1,81 @@
-"""The backend contract and the bookkeeping every backend shares.
+"""The backend contract, and the bookkeeping every backend shares.
 
-A backend is a class with
+A backend is a subclass of :class:`Backend`. It must
 
-1. ``name``: the registry key;
-2. ``serves``: the set of (kinematics, regime) pairs it can solve;
-3. ``orders``: the convergence orders it must show, per norm (``"max"``, ``"L2"``,
-   ``"H1"``), read by the convergence tests and studies (dynamic backends also
-   declare ``dynamic_orders``, per field: ``{"p": {...}, "u": {...}}``; a backend
-   converging geometrically in N declares ``convergence = "exponential"``);
-4. ``_solve(scene, n, level=0, guess=None, **options) -> Solution`` for a fixed
-   resolution (``n`` base cells, refined ``2**level`` times; successive levels must
-   nest); ``guess`` is a coarser Solution to start from (nested iteration),
-   raising :class:`~edema_verify.newton.ConvergenceError` on any failure;
-5. optionally ``_solve_tol(scene, tol, **options)``; the default refines by
-   levels until a Richardson estimate from three nested levels meets ``tol``.
+1. set ``name`` (its registry key), ``serves`` (the set of (kinematics, regime)
+   pairs it can solve: ``("finite" | "small", "steady" | "dynamic")``) and
+   ``orders`` (its convergence orders per norm, ``{"max": p, "L2": p, "H1": p}``;
+   ``{}`` with ``convergence = "exponential"`` for a method converging
+   geometrically in N);
+2. implement ``_solve(scene, n, level=0, guess=None, **options)`` for a fixed
+   resolution: ``n`` base cells (elements, intervals, points per piece) refined
+   ``2**level`` times, successive levels nested; ``guess`` is a coarser Solution to
+   start from (may be ignored); return a verified
+   :class:`~edema_verify.solution.Solution` (steady) or
+   :class:`~edema_verify.solution.DynamicSolution` (dynamic), and raise
+   :class:`~edema_verify.errors.ConvergenceError` on any failure, never a
+   non-converged answer.
 
-:meth:`Backend.solve` checks the scene is served (else :class:`Unsupported`),
-dispatches on ``n``/``tol``, and :func:`richardson` attaches ``error_estimate``.
+It may
+
+3. implement ``_solve_tol(scene, tol, **options)``; the default certifies every
+   reported quantity by Richardson on nested levels (:mod:`edema_verify.certify`),
+   at the order of :meth:`Backend.richardson_order`; a backend without nested
+   levels must implement ``_solve_tol`` itself, attaching ``error_estimate``
+   (one relative estimate per quantity of :mod:`edema_verify.quantities`,
+   ``relative`` their max);
+4. set any of these attributes (the defaults are in the class body):
+
+   ===========================  ==============================================================
+   ``convergence``              ``"algebraic"`` or ``"exponential"``
+   ``certify_order``            order assumed by ``--tol`` (``dynamic_certify_order`` for dynamics)
+   ``dynamic_orders``           per field, ``{"p": {norm: order}, "u": {...}}`` (dynamic backends)
+   ``default_n``, ``dynamic_n`` resolution when neither n nor tol is given
+   ``tol_n``, ``max_level``     coarsest grid and level cap of the ``--tol`` refinement
+   ``extrapolate``              return the Richardson-extrapolated answer when it certifies better
+   ``options``                  ``{name: description}`` of every keyword ``_solve``/``_solve_tol`` take
+   ``refinement``               ``(n0, levels)`` of its convergence studies (exponential: a list of N)
+   ``dynamic_refinement``       the same for dynamic manufactured cases
+   ``tolerances``               the ``--tol`` values of its work-precision curves
+   ``fixed``                    fixed resolutions drawn as an extra work-precision curve
+   ``dynamic_settings``         spatial resolutions of its dynamic work-precision curve
+   ``expected_failures``        ``{check name: reason}`` for the conformance kit
+   ===========================  ==============================================================
+
+One rule for options: :meth:`Backend.solve` accepts ``n`` or ``tol`` (not both) and
+the keywords ``level`` and ``guess`` (fixed resolution), ``times`` (dynamic
+``--tol``: the times its estimate covers) and whatever ``options`` declares;
+anything else is a :class:`~edema_verify.errors.ValidationError` naming the
+option and the ones it takes. Per-call state lives in the call, never on the
+instance: the registry caches one instance per backend and sweeps share it
+across threads.
+
+A minimal complete plug-in (solves the small-strain steady problem by
+evaluating the closed form: a "backend" that is exact by construction)::
+
+    from edema_verify.backends.base import Backend
+    from edema_verify.exact import ExactSmallStrain
+    from edema_verify.solution import Solution
+    import numpy as np
+
+    class Exact(Backend):
+        name = "exact-demo"
+        serves = frozenset({("small", "steady")})
+        orders = {}
+        convergence = "exponential"
+
+        def _solve(self, scene, n, level=0, guess=None):
+            R = np.linspace(0.0, 1.0, n * 2 ** level + 1)
+            ex = ExactSmallStrain(scene)
+            e = ex.eval(R)
+            return Solution(scene=scene, backend=self.name, R=R, u=e["u"], p=e["p"], interpolant=ex.eval)
+
+A Solution is built from nodal values plus any callable ``interpolant(R) ->
+{"u", "du", "p", "dp"}`` (e.g. :class:`~edema_verify.solution.LayerSpline` of
+nodal values); every derived field, the periphery maxima and the outflow then
+come from :mod:`edema_verify.physics`. Register it as
+``edema_verify.backends = {"exact-demo" = "pkg.mod:Exact"}`` under
+``[project.entry-points]``, or pass ``--backend pkg.mod:Exact``.
 """
 from __future__ import annotations
 
@@ -24,14 +83,12 @@ import math
 
 import numpy as np
 
-from edema_verify.newton import ConvergenceError
-from edema_verify.norms import field_scale, max_abs
+from edema_verify.errors import Unsupported, ValidationError
+from edema_verify.norms import max_abs
 
 __all__ = ["Backend", "Unsupported", "compare_points", "field_differences"]
 
-
-class Unsupported(Exception):
-    """The backend cannot serve this scene (CLI exit 2)."""
+COMMON_OPTIONS = ("level", "guess", "times")
 
 
 def compare_points(sol) -> np.ndarray:
@@ -48,83 +105,90 @@ def field_differences(s1, s2, R) -> dict:
 
 
 class Backend:
+    """Base class of every backend: see the module docstring for the contract."""
     name = "base"
     serves: frozenset = frozenset()
     orders: dict = {}
+    dynamic_orders: dict = {}
+    convergence = "algebraic"
     default_n = 100
+    dynamic_n = 100
     tol_n = 16
+    dynamic_tol_n = 25
     max_level = 12
+    dynamic_max_level = 7
+    extrapolate = False
+    options: dict = {}
+    refinement = (20, range(0, 5))
+    dynamic_refinement = (10, range(0, 5))
+    tolerances = [1e-4, 1e-6, 1e-8]
+    fixed: list = []
+    dynamic_settings: list = []
+    expected_failures: dict = {}
+
+    certify_order = None
+    dynamic_certify_order = None
+
+    def richardson_order(self, regime="steady") -> float:
+        """The order the ``--tol`` Richardson estimates assume: ``certify_order`` (or
+        ``dynamic_certify_order``), else the max-norm (else L²) order declared in ``orders``
+        (for dynamic scenes the lowest over the fields of ``dynamic_orders``)."""
+        if regime == "dynamic":
+            if self.dynamic_certify_order is not None:
+                return float(self.dynamic_certify_order)
+            o = [v for f in self.dynamic_orders.values() for k, v in f.items() if k in ("max", "L2")]
+            return float(min(o)) if o else 2.0
+        if self.certify_order is not None:
+            return float(self.certify_order)
+        return float(self.orders.get("max", self.orders.get("L2", 2.0)))
 
     def check(self, scene):
+        """Raise :class:`Unsupported` unless (kinematics, regime) is served."""
         key = (scene.kinematics, scene.regime)
         if key not in self.serves:
             raise Unsupported(f"backend {self.name!r} cannot serve {scene.regime} {scene.kinematics}-strain "
                               f"scenes (serves: {', '.join(f'{r} {k}' for k, r in sorted(self.serves))})")
 
+    def _check_options(self, options, fixed):
+        allowed = set(self.options) | ({"level", "guess"} if fixed else set()) | {"times"}
+        bad = sorted(set(options) - allowed)
+        if bad:
+            raise ValidationError(f"backend {self.name!r} does not take option {bad[0]!r}; it takes: "
+                                  f"{', '.join(sorted(allowed)) or 'none'}")
+
     def solve(self, scene, n=None, tol=None, **options):
+        """Solve ``scene`` at resolution ``n`` or to relative accuracy ``tol`` in every
+        reported quantity. Returns a verified Solution (or DynamicSolution); raises
+        Unsupported, ValidationError or ConvergenceError."""
         self.check(scene)
         if n is not None and tol is not None:
-            raise ValueError("give n or tol, not both")
+            raise ValidationError("give n or tol, not both")
+        self._check_options(options, fixed=tol is None)
         if tol is not None:
-            if not (tol > 0 and math.isfinite(tol)):
-                from edema_verify.scene import ValidationError
+            if not (isinstance(tol, (int, float, np.floating)) and tol > 0 and math.isfinite(tol)):
                 raise ValidationError(f"tol must be finite and > 0, got {tol}")
             return self._solve_tol(scene, float(tol), **options)
-        n = self.default_n if n is None else int(n)
-        if n < 1:
-            from edema_verify.scene import ValidationError
-            raise ValidationError(f"n must be an integer >= 1, got {n}")
-        return self._solve(scene, n, **options)
+        options.pop("times", None)
+        n = (self.dynamic_n if scene.regime == "dynamic" else self.default_n) if n is None else n
+        if not (isinstance(n, (int, np.integer)) and n >= 1):
+            raise ValidationError(f"n must be an integer >= 1, got {n!r}")
+        level = options.get("level", 0)
+        if not (isinstance(level, (int, np.integer)) and 0 <= level <= 30):
+            raise ValidationError(f"level must be an integer in [0, 30], got {level!r}")
+        return self._solve(scene, int(n), **options)
 
-    def _solve(self, scene, n, level=0, **options):
+    def _solve(self, scene, n, level=0, guess=None, **options):
         raise NotImplementedError
 
-    def _solve_tol(self, scene, tol, **options):
-        return richardson(self, scene, tol, **options)
-
-
-def _scale(sol, key):
-    return field_scale(getattr(sol, key), sol.p)
-
-
-def richardson(backend, scene, tol, *, n0=None, **options):
-    """Refine nested levels until the estimated relative max error in p and u ≤ tol.
-
-    With d₁, d₂ the max differences between levels (ℓ−2, ℓ−1) and (ℓ−1, ℓ), the
-    observed ratio ρ = d₁/d₂ gives err(ℓ) ≈ d₂/(ρ̂ − 1), ρ̂ = clip(ρ, 1.5, 2^order):
-    never more optimistic than the theoretical order. Accepts only when ρ is
-    within a factor 2^{±0.5} of 2^order (asymptotic range), unless d₂ is already at
-    the rounding floor, max(1e-11, 1e-3 tol) times the field's scale.
-    """
-    n0 = backend.tol_n if n0 is None else n0
-    order = float(backend.orders.get("max", backend.orders.get("L2", 2.0)))
-    sols, diffs = [], []
-    setup = solve = 0.0
-    for level in range(backend.max_level + 1):
-        s = backend._solve(scene, n0, level=level, guess=sols[-1] if sols else None, **options)
-        setup += s.setup_time
-        solve += s.solve_time
-        sols.append(s)
-        if len(sols) >= 2:
-            diffs.append(field_differences(sols[-2], s, compare_points(sols[-2])))
-        if len(diffs) < 2:
-            continue
-        est, ok = {}, True
-        for k in ("p", "u"):
-            d1, d2 = diffs[-2][k], diffs[-1][k]
-            if d2 == 0.0:
-                est[k] = 0.0
-                continue
-            rho = d1 / d2
-            rho_hat = min(max(rho, 1.5), 2.0 ** order)
-            est[k] = d2 / (rho_hat - 1.0)
-            if d2 > max(1e-11, 1e-3 * tol) * _scale(s, k) and not (2 ** (order - 0.5) <= rho <= 2 ** (order + 0.5)):
-                ok = False
-        rel = max(est[k] / _scale(s, k) for k in est)
-        if ok and rel <= tol:
-            s.error_estimate = {"p": est["p"], "u": est["u"], "relative": rel, "method": "richardson"}
-            s.setup_time, s.solve_time = setup, solve
-            s.diagnostics["levels_used"] = level + 1
-            return s
-    raise ConvergenceError(f"{backend.name}: tolerance {tol:g} not reached by level {backend.max_level} "
-                           f"(last differences p {diffs[-1]['p']:.3e}, u {diffs[-1]['u']:.3e})")
+    def _solve_tol(self, scene, tol, times=None, **options):
+        from edema_verify.certify import certify_dynamic, certify_steady
+        if scene.regime == "dynamic":
+            t = np.linspace(0.0, scene.t_end, 11)[1:] if times is None else np.asarray(times, dtype=float)
+            return certify_dynamic(self, scene, tol,
+                                   lambda n, level, rtol: self._solve(scene, n, level=level, rtol=rtol, **options),
+                                   n0=self.dynamic_tol_n, order=self.richardson_order("dynamic"), times=t,
+                                   max_level=self.dynamic_max_level)
+        return certify_steady(self, scene, tol,
+                              lambda n, level, guess: self._solve(scene, n, level=level, guess=guess, **options),
+                              n0=self.tol_n, order=self.richardson_order(), extrapolate=self.extrapolate,
+                              max_level=self.max_level)

@@ -20,9 +20,13 @@ like R there and take their limit 0 at R = 0. Conditions: σ(0) = S_RR(et₀, et
 et(1) = u_outer and z(1) + ĉ Γ (p − p_outer) = 0 (Γ = ∞: p(1) = p_outer).
 
 ``--tol`` drives solve_bvp's tol (bc_tol = tol/100); the error of the adapted
-solution is then estimated by re-solving on the bisected mesh without
-adaptation (order 4: err ≈ 16/15 · difference) and tol is tightened until the
-estimate meets the target. ``--n`` fixes the mesh (n intervals per layer).
+solution in every reported quantity is then estimated by re-solving on the
+bisected mesh without adaptation (order 4: err ≈ 16/15 · difference) and tol is
+re-aimed until the estimate meets the target. ``--n`` fixes the mesh (n intervals
+per layer). Both Jacobians are exact: ``fun_jac`` analytic (chain rule through
+the physics core's derivatives), ``bc_jac`` by complex step; solve_bvp's default
+forward differences cost 4·(layers) extra evaluations per Jacobian and limit the
+reachable accuracy.
 """
 from __future__ import annotations
 
@@ -33,11 +37,10 @@ import numpy as np
 
 from edema_verify import physics
 from edema_verify.grids import layer_grid
-from edema_verify.newton import ConvergenceError
-from edema_verify.norms import field_scale
+from edema_verify.errors import ConvergenceError, ValidationError
 from edema_verify.solution import Solution, layer_index
 
-from .base import Backend, compare_points
+from .base import Backend
 
 __all__ = ["CollocationBackend"]
 
@@ -86,6 +89,39 @@ class _Problem:
             d_z = d_z - 2.0 * z * inv
         return np.array([d_et, d_sig, dp, d_z])
 
+    def rhs_jacobian(self, R, y, Lp, core):
+        """∂rhs/∂y, shape (4, 4, m): er = er(et, σ) is implicit in S_RR(er, et) = σ, so
+        ∂er/∂σ = 1/∂_er S_RR and ∂er/∂et = −∂_et S_RR/∂_er S_RR; the rest is the chain rule
+        through physics' stress and fluid derivatives."""
+        s = self.s
+        kin = s.kinematics
+        et, sig, p, z = y
+        er = physics.radial_strain_from_stress(et, sig, s.lam, s.mu, kin)
+        a_r, a_t, b_r, b_t = physics.stress_derivatives(er, et, s.lam, s.mu, kin)
+        m, J, c = physics.fluid_coefficients(er, et, kin)
+        (m_r, m_t), (J_r, J_t), (c_r, c_t) = physics.fluid_derivatives(er, et, kin)
+        r_s = 1.0 / a_r
+        r_e = -a_t * r_s
+        tot = lambda g_r, g_t: (g_r * r_e + g_t, g_r * r_s)        # d/d(et, σ) of g(er, et)
+        Stt_e, Stt_s = tot(b_r, b_t)
+        m_e, m_s = tot(m_r, m_t)
+        J_e, J_s = tot(J_r, J_t)
+        c_e, c_s = tot(c_r, c_t)
+        pos = R > 0
+        inv = np.where(pos, 1.0 / np.where(pos, R, 1.0), 0.0)
+        zero = np.zeros_like(R) + 0.0 * et
+        jac = np.zeros((4, 4) + np.shape(zero))
+        jac[0, 0], jac[0, 1] = (r_e - 1.0) * inv, r_s * inv
+        jac[1, 0] = 2.0 * Stt_e * inv + z * (c_e * m - c * m_e) / (m * m)
+        jac[1, 1] = -2.0 * (1.0 - Stt_s) * inv + z * (c_s * m - c * m_s) / (m * m)
+        jac[1, 3] = c / m
+        jac[2, 0], jac[2, 1], jac[2, 3] = -z * m_e / (m * m), -z * m_s / (m * m), 1.0 / m
+        L = Lp * (s.Y - p)
+        jac[3, 0], jac[3, 1], jac[3, 2] = -L * J_e, -L * J_s, J * Lp
+        if not core:
+            jac[3, 3] = -2.0 * inv
+        return jac
+
     def fun(self, x, Yh):
         Y = Yh * self.sc
         out = np.empty_like(Y)
@@ -94,7 +130,36 @@ class _Problem:
             out[4 * i:4 * i + 4] = w * self.rhs(a + w * x, Y[4 * i:4 * i + 4], Lp, core=(i == 0))
         return out / self.sc
 
+    def fun_jac(self, x, Yh):
+        """∂fun/∂Yh, shape (n, n, m): block diagonal over layers, in the scaled variables."""
+        Y = Yh * self.sc
+        n = Y.shape[0]
+        out = np.zeros((n, n, x.size))
+        sc = self.scale
+        for i, (a, c, Lp) in enumerate(self.L):
+            w = c - a
+            blk = w * self.rhs_jacobian(a + w * x, Y[4 * i:4 * i + 4], Lp, core=(i == 0))
+            out[4 * i:4 * i + 4, 4 * i:4 * i + 4] = blk * (sc[None, :, None] / sc[:, None, None])
+        return out
+
+    def bc_jac(self, ya_h, yb_h):
+        """(∂bc/∂ya, ∂bc/∂yb) in the scaled variables, by complex step (exact to rounding)."""
+        n = ya_h.size
+        h = 1e-200
+        out = []
+        for which in (0, 1):
+            Jm = np.empty((n, n))
+            for j in range(n):
+                a, b = ya_h.astype(complex), yb_h.astype(complex)
+                (a if which == 0 else b)[j] += 1j * h
+                Jm[:, j] = self._bc(a, b).imag / h
+            out.append(Jm)
+        return tuple(out)
+
     def bc(self, ya_h, yb_h):
+        return np.real(self._bc(ya_h, yb_h)).astype(float)
+
+    def _bc(self, ya_h, yb_h):
         ya, yb = ya_h * self.sc[:, 0], yb_h * self.sc[:, 0]
         ets, sigs, ps, zs = self.scale
         s = self.s
@@ -114,7 +179,7 @@ class _Problem:
             er1 = physics.radial_strain_from_stress(et1, yb[-3], s.lam, s.mu, kin)
             _, _, c1 = physics.fluid_coefficients(er1, et1, kin)
             res.append((z1 + c1 * G * (p1 - fo.p_outer)) / (zs + G * ps))
-        return np.array(res, dtype=float)
+        return np.array(res)
 
     def guess(self, x):
         """Scaled initial guess: the closed-form small-strain solution (zeros if forced)."""
@@ -141,6 +206,7 @@ class _Problem:
 
 
 class CollocationBackend(Backend):
+    """scipy's solve_bvp (order 4), multipoint across every Lp jump, exact Jacobians."""
     name = "collocation"
     serves = frozenset({("finite", "steady"), ("small", "steady")})
     orders = {"max": 4.0}
@@ -149,24 +215,26 @@ class CollocationBackend(Backend):
     max_nodes = 200_000
     direct_nodes = 5_000
     time_budget = 30.0   # seconds per solve: a hard case fails loudly instead of grinding
-    _deadline = math.inf
+    options = {"time_budget": "seconds before a solve gives up and fails loudly (default 30)"}
+    refinement = (4, range(0, 5))
+    tolerances = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]
 
-    def solve(self, scene, n=None, tol=None, time_budget=None, **options):
-        self._deadline = time.perf_counter() + (self.time_budget if time_budget is None else float(time_budget))
-        try:
-            return super().solve(scene, n=n, tol=tol, **options)
-        finally:
-            self._deadline = math.inf
+    def _deadline(self, time_budget):
+        budget = self.time_budget if time_budget is None else float(time_budget)
+        if not (budget > 0):
+            raise ValidationError(f"time_budget must be > 0 seconds, got {time_budget!r}")
+        return budget, time.perf_counter() + budget
 
     def _bvp(self, prob, x, y0, tol, max_nodes):
         from scipy.integrate import solve_bvp
         with np.errstate(all="ignore"):
-            return solve_bvp(prob.fun, prob.bc, x, y0, S=prob.S, tol=tol, bc_tol=min(tol * 1e-2, 1e-6),
-                             max_nodes=max_nodes)
+            return solve_bvp(prob.fun, prob.bc, x, y0, S=prob.S, fun_jac=prob.fun_jac, bc_jac=prob.bc_jac,
+                             tol=tol, bc_tol=min(tol * 1e-2, 1e-6), max_nodes=max_nodes)
 
-    def _run(self, prob, x, y0, tol, max_nodes, fixed):
-        if time.perf_counter() > self._deadline:
-            raise ConvergenceError(f"collocation: time budget of {self.time_budget:g} s exhausted "
+    def _run(self, prob, x, y0, tol, max_nodes, fixed, clock):
+        budget, deadline = clock
+        if time.perf_counter() > deadline:
+            raise ConvergenceError(f"collocation: the time budget of {budget:g} s is exhausted "
                                    f"(solve_bvp kept failing; see the continuation log)")
         r = self._bvp(prob, x, y0, tol, max_nodes)
         if fixed:
@@ -180,7 +248,7 @@ class CollocationBackend(Backend):
                                    f"(max rms residual {np.max(r.rms_residuals):.2e}, nodes {r.x.size})")
         return prob, r
 
-    def _solve_robust(self, scene, x, tol, max_nodes, fixed, y0=None):
+    def _solve_robust(self, scene, x, tol, max_nodes, fixed, clock, y0=None):
         """Direct solve from the small-strain guess; on failure, load continuation at a
         loose tolerance, each step's guess resampled on the coarse graded initial mesh
         (passing a step's adapted mesh on multiplies nodes), then the full-load solve at
@@ -188,7 +256,7 @@ class CollocationBackend(Backend):
         prob = _Problem(scene)
         y0 = prob.guess(x) if y0 is None else y0 / prob.sc
         try:
-            return self._run(prob, x, y0, tol, min(max_nodes, self._cap(tol)), fixed) + (None,)
+            return self._run(prob, x, y0, tol, min(max_nodes, self._cap(tol)), fixed, clock) + (None,)
         except ConvergenceError as exc:
             first = exc
         if scene.kinematics == "small" and not scene.forced:
@@ -200,9 +268,12 @@ class CollocationBackend(Backend):
             g = prob.guess(xg) * t if prev is None else prev.sol(xg) * (t / theta)
             final = t == 1.0
             try:
-                _, r = self._run(_Problem(scene.loaded(t), prob.scale), xg, g, tol if (final or fixed) else max(tol, 1e-5),
-                                 max_nodes if final else self._cap(1e-5), fixed)
-            except ConvergenceError:
+                _, r = self._run(_Problem(scene.loaded(t), prob.scale), xg, g,
+                                 tol if (final or fixed) else max(tol, 1e-5),
+                                 max_nodes if final else self._cap(1e-5), fixed, clock)
+            except ConvergenceError as exc:
+                if "time budget" in str(exc):
+                    raise
                 step /= 2
                 if step < 1.0 / 256:
                     raise ConvergenceError(f"{first}; continuation stalled at load {theta:.3g}") from None
@@ -245,14 +316,15 @@ class CollocationBackend(Backend):
         nodes = np.unique(np.concatenate([a + (c - a) * r.x for a, c, _ in L]))
         e = interp(nodes)
         return Solution(scene=scene, backend=self.name, R=nodes, u=e["u"], p=e["p"], interpolant=interp,
-                        converged=True, message=r.message, iterations=int(r.niter),
-                        residual=float(np.max(r.rms_residuals)), resolution=resolution,
+                        message=r.message, iterations=int(r.niter),
+                        backward_error=float(np.max(r.rms_residuals)), resolution=resolution,
                         setup_time=t_setup, solve_time=t_solve,
                         diagnostics={"status": int(r.status), "max_rms_residual": float(np.max(r.rms_residuals)),
                                      **diag})
 
-    def _solve(self, scene, n, level=0, guess=None, **_):
+    def _solve(self, scene, n, level=0, guess=None, time_budget=None):
         """Fixed mesh: n·2^level intervals per layer, uniform in s (nested across levels)."""
+        clock = self._deadline(time_budget)
         t0 = time.perf_counter()
         m = n * 2 ** level
         x = np.linspace(0.0, 1.0, m + 1)
@@ -260,44 +332,52 @@ class CollocationBackend(Backend):
         if guess is not None:
             y0 = np.vstack([_state(guess, scene, a + (c - a) * x) for a, c, _ in scene.layers])
         t1 = time.perf_counter()
-        prob, r, thetas = self._solve_robust(scene, x, 1e-12, m + 1, fixed=True, y0=y0)
+        prob, r, thetas = self._solve_robust(scene, x, 1e-12, m + 1, True, clock, y0=y0)
         t2 = time.perf_counter()
         return self._solution(scene, prob, r, t1 - t0, t2 - t1,
                               {"nodes_per_layer": m + 1, "n": n, "level": level, "adaptive": False},
                               {"continuation": thetas, "collocation_defect": prob.collocation_defect(r)})
 
-    def _solve_tol(self, scene, tol, **_):
+    def _solve_tol(self, scene, tol, time_budget=None, times=None):
+        """solve_bvp adapts its mesh to a residual tolerance; the answer's error in every
+        reported quantity is then estimated by re-solving on the bisected adapted mesh
+        without adaptation (order 4: the difference is 15/16 of the error), times SAFETY.
+        The residual tolerance starts at 10·tol (capped at 1e-3) and is re-aimed from the
+        observed estimate (error ∝ residual tolerance) until the estimate meets tol."""
+        from edema_verify.certify import SAFETY
+        from edema_verify.quantities import estimate_record, probe, relative_differences, steady_quantities, worst
+        clock = self._deadline(time_budget)
         t0 = time.perf_counter()
         x = self.initial_mesh(scene)
-        bvp_tol = tol
-        history = []
-        for attempt in range(6):
-            if attempt == 0:
-                prob, r, thetas = self._solve_robust(scene, x, bvp_tol, self.max_nodes, fixed=False)
+        bvp_tol = min(1e-3, 10.0 * tol)
+        history, prob, r, thetas = [], None, None, None
+        for attempt in range(8):
+            if r is None:
+                prob, r, thetas = self._solve_robust(scene, x, bvp_tol, self.max_nodes, False, clock)
             else:   # warm start on the previous adapted mesh: it only grows where needed
                 try:
-                    prob, r = self._run(prob, r.x, r.y, bvp_tol, self.max_nodes, False)
-                except ConvergenceError:
-                    prob, r, thetas = self._solve_robust(scene, x, bvp_tol, self.max_nodes, fixed=False)
+                    prob, r = self._run(prob, r.x, r.y, bvp_tol, self.max_nodes, False, clock)
+                except ConvergenceError as exc:
+                    if "time budget" in str(exc):
+                        raise
+                    prob, r, thetas = self._solve_robust(scene, x, bvp_tol, self.max_nodes, False, clock)
             adapted = self._solution(scene, prob, r, 0.0, 0.0, {}, {})
             xb = np.sort(np.concatenate([r.x, 0.5 * (r.x[:-1] + r.x[1:])]))
-            _, rb, _ = self._solve_robust(scene, xb, 1e-12, xb.size, fixed=True, y0=prob.unscale(r.sol(xb)))
+            _, rb, _ = self._solve_robust(scene, xb, 1e-12, xb.size, True, clock, y0=prob.unscale(r.sol(xb)))
             fine = self._solution(scene, prob, rb, 0.0, 0.0, {}, {})
-            pts = compare_points(adapted)
-            a, b = adapted.eval(pts), fine.eval(pts)
-            est = {k: float(np.max(np.abs(a[k] - b[k]))) * 16.0 / 15.0 for k in ("p", "u")}
-            scale = {k: field_scale(a[k], a["p"]) for k in ("p", "u")}
-            rel = max(est[k] / scale[k] for k in est)
-            history.append({"bvp_tol": bvp_tol, "nodes": int(r.x.size), "estimate": rel})
-            if rel <= tol:
+            P = probe(adapted)
+            d = relative_differences(steady_quantities(adapted, P), steady_quantities(fine, P))
+            est = {k: SAFETY * v * 16.0 / 15.0 for k, v in d.items()}
+            history.append({"bvp_tol": bvp_tol, "nodes": int(r.x.size), "estimate": worst(est)})
+            if worst(est) <= tol:
                 t1 = time.perf_counter()
                 sol = self._solution(scene, prob, r, 0.0, t1 - t0,
                                      {"nodes_per_layer": int(r.x.size), "adaptive": True, "bvp_tol": bvp_tol},
                                      {"continuation": thetas, "tol_history": history})
-                sol.error_estimate = {"p": est["p"], "u": est["u"], "relative": rel, "method": "bisected-mesh"}
+                sol.error_estimate = estimate_record(est, "bisected adapted mesh (order 4)", history=history)
                 return sol
-            bvp_tol = bvp_tol * max(0.01, min(0.5, 0.5 * tol / rel))
-        raise ConvergenceError(f"collocation: tolerance {tol:g} not met (last estimate {rel:.2e} "
+            bvp_tol = max(bvp_tol * max(0.01, min(0.5, 0.5 * tol / worst(est))), 1e-14)
+        raise ConvergenceError(f"collocation: tolerance {tol:g} not met (last estimate {worst(est):.2e} "
                                f"with solve_bvp tol {bvp_tol:.1e})")
 
 

@@ -28,12 +28,15 @@ import scipy.sparse as sp
 
 from edema_verify import physics
 from edema_verify.grids import layer_grid
-from edema_verify.newton import complex_step_jacobian, solve_nonlinear
+from edema_verify.newton import ColouredJacobian, solve_nonlinear
 from edema_verify.solution import LayerSpline, Solution
 
 from .base import Backend
 
 __all__ = ["FDBackend", "FDSystem"]
+
+#: centre grading (grids.py): removes the h² log h of the centre strains, so Richardson extrapolates
+ORIGIN = 1.5
 
 
 def _node_pattern(N):
@@ -54,7 +57,7 @@ def _node_pattern(N):
 class FDSystem:
     """The discrete residual F(x) of one steady scene on one grid."""
 
-    def __init__(self, scene, R):
+    def __init__(self, scene, R, jac=None):
         self.scene = s = scene
         self.R = R = np.asarray(R, dtype=float)
         N = R.size - 1
@@ -82,8 +85,8 @@ class FDSystem:
         # the rows of node i touch nodes i-1..i+1 only (row N also N-2): colour nodes mod 3
         n = 2 * (N + 1)
         node = np.arange(n) // 2
-        self.pattern = _node_pattern(N)
-        self.groups = [np.flatnonzero((node % 3) * 2 + (np.arange(n) % 2) == g) for g in range(6)]
+        self._jac = jac or ColouredJacobian(_node_pattern(N),
+                                            [np.flatnonzero((node % 3) * 2 + (np.arange(n) % 2) == g) for g in range(6)])
 
     def split(self, x):
         return x[0::2], x[1::2]
@@ -132,7 +135,7 @@ class FDSystem:
         return F
 
     def jacobian(self, x):
-        return complex_step_jacobian(self.residual, x, self.pattern, self.groups)
+        return self._jac(self.residual, x)
 
     def admissible(self, x):
         if self.scene.kinematics == "small":
@@ -149,27 +152,36 @@ class FDSystem:
 
 
 class FDBackend(Backend):
+    """Second-order vertex-centred finite volumes (steady) and a cell-centred method of
+    lines (dynamic small strain, fd_dynamic.py). ``--tol`` returns the Richardson-
+    extrapolated answer when it certifies better than the plain one."""
     name = "fd"
     serves = frozenset({("finite", "steady"), ("small", "steady"), ("small", "dynamic")})
     orders = {"max": 2.0, "L2": 2.0}
     dynamic_orders = {"p": {"max": 2.0, "L2": 2.0}, "u": {"max": 2.0, "L2": 2.0}}
     default_n = 400
     dynamic_n = 200
-    tol_n = 32
-
-    def _solve_tol(self, scene, tol, **options):
-        if scene.regime == "dynamic":       # --tol is the time integrator's rtol
-            from .fd_dynamic import solve_dynamic
-            return solve_dynamic(scene, self.dynamic_n, rtol=tol)
-        return super()._solve_tol(scene, tol, **options)
+    tol_n = 25
+    dynamic_tol_n = 50
+    max_level = 14
+    extrapolate = True
+    options = {"graded": "cluster nodes in boundary layers (default True)",
+               "rtol": "dynamic: BDF relative tolerance (default 1e-8)",
+               "xtol": "Newton step tolerance", "ftol": "Newton backward-error tolerance",
+               "maxiter": "Newton iteration cap"}
+    refinement = (20, range(0, 6))
+    dynamic_refinement = (10, range(0, 5))
+    tolerances = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]
+    dynamic_settings = [100, 200, 400, 800, 1600, 3200]
 
     def _solve(self, scene, n, level=0, guess=None, graded=True, rtol=1e-8, **newton_opts):
         if scene.regime == "dynamic":
             from .fd_dynamic import solve_dynamic
             return solve_dynamic(scene, n * 2 ** level, rtol=rtol)
         t0 = time.perf_counter()
-        R = layer_grid(scene, n, level, graded=graded)
-        make = lambda sc: FDSystem(sc, R)
+        R = layer_grid(scene, n, level, graded=graded, origin=ORIGIN)
+        first = FDSystem(scene, R)
+        make = lambda sc: first if sc is scene else FDSystem(sc, R, jac=first._jac)
         zeros = lambda st: np.zeros(2 * (st.N + 1))
         warm = None
         if guess is not None:
@@ -183,9 +195,9 @@ class FDBackend(Backend):
         interp = LayerSpline(scene, R, {"u": u, "p": p})
         t3 = time.perf_counter()
         return Solution(scene=scene, backend=self.name, R=R, u=u, p=p, interpolant=interp,
-                        converged=True, message="Newton converged", iterations=res.iterations,
-                        residual=res.residual, resolution={"nodes": int(R.size), "n": n, "level": level,
-                                                           "cells": int(R.size - 1)},
+                        message="Newton converged", iterations=res.iterations,
+                        backward_error=res.residual, resolution={"nodes": int(R.size), "n": n, "level": level,
+                                                                 "cells": int(R.size - 1)},
                         setup_time=(t1 - t0) + (t3 - t2), solve_time=t2 - t1,
                         diagnostics={"newton_step": res.step, "continuation": info["continuation"],
                                      "unknowns": int(2 * R.size)})

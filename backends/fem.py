@@ -1,4 +1,4 @@
-"""Galerkin backend on scikit-fem: Lagrange P1 or P2 for both u and p, Newton.
+"""Galerkin backend: Lagrange P1 or P2 for both u and p (scikit-fem elements and quadrature), Newton.
 
 Weak forms in the reference configuration (test functions v for momentum, q
 for mass, the R² of the spherical volume element written out; strains
@@ -12,11 +12,19 @@ u(0) = 0 and u(1) = u_outer are imposed by row replacement (p(1) = p_outer when
 carries R² (or 2R) and vanishes there. Constitutive functions and their
 derivatives come from :mod:`edema_verify.physics`, so the Jacobian is
 consistent by construction (checked by a Taylor test). Every Lp jump is a mesh
-node. Equal order is stable: p obeys its own elliptic mass balance (no
+node, and the centre is graded (grids.py: s^1.5 for P2, s² for P1) so that u′(0)
+keeps the order. Equal order is stable: p obeys its own elliptic mass balance (no
 inf–sup pairing as in incompressible flow); P2 is the default (order 3 in L²).
 
-Post-processing: u, p and their derivatives are evaluated element-wise from the
-element polynomials (derivatives one order lower than the values).
+scikit-fem supplies the mesh, the element, its basis functions and the
+quadrature (:class:`~edema_verify.backends.fem_common.LagrangeMesh`); the residual
+and the consistent Jacobian are assembled from those arrays in a few vectorised
+products per Newton step (each ``asm`` of a composite form runs a Python kernel per
+pair of local basis functions, 36 per Jacobian for P2, which dominated small solves).
+
+Post-processing: u and p are the element polynomials; u′ and p′ are recovered by
+superconvergent patch recovery (:class:`~edema_verify.backends.fem_common.DerivativeRecovery`),
+so strains, J and stresses converge at the order of the values.
 """
 from __future__ import annotations
 
@@ -27,218 +35,194 @@ import numpy as np
 import scipy.sparse as sp
 
 from edema_verify import physics
+from edema_verify.errors import ValidationError
 from edema_verify.grids import layer_grid
+from edema_verify.newton import solve_nonlinear
 from edema_verify.solution import Solution
 
 from .base import Backend
-from edema_verify.newton import solve_nonlinear
+from .fem_common import DerivativeRecovery, LagrangeMesh, at, element_values
 
-__all__ = ["FEMBackend", "FEMSystem", "element_values", "element_of", "at"]
+__all__ = ["FEMBackend", "FEMSystem"]
 
-
-def at(x, v):
-    """Exactly-placed end nodes (graded meshes put nodes within 1e-5 of R = 1, so
-    np.isclose's default tolerance would pin several of them)."""
-    return np.abs(np.asarray(x) - v) <= 1e-13
+#: centre grading per degree (grids.py)
+ORIGIN = {1: 2.0, 2: 1.5}
 
 
 class FEMSystem:
-    def __init__(self, scene, nodes, degree):
-        from skfem import Basis, ElementLineP1, ElementLineP2, FacetBasis, MeshLine
-        self.scene = scene
-        self.degree = degree
-        self.nodes = np.asarray(nodes, dtype=float)
-        mesh = MeshLine(self.nodes).with_boundaries({"outer": lambda x: at(x[0], 1.0)})
-        el = ElementLineP2() if degree == 2 else ElementLineP1()
-        self.ib = Basis(mesh, el * el, intorder=2 * degree + 3)
-        self.fb = FacetBasis(mesh, el * el, facets="outer")
-        self.iu, self.ip = self.ib.split_indices()
-        self.bu = Basis(mesh, el)
-        locs = self.ib.doflocs[0]
-        dof_u = self.iu[at(locs[self.iu], 0.0) | at(locs[self.iu], 1.0)]
-        D = list(dof_u)
-        self.xD = {int(d): (scene.f.u_outer if at(locs[d], 1.0) else 0.0) for d in dof_u}
-        if math.isinf(scene.gamma):
-            d = int(self.ip[at(locs[self.ip], 1.0)][0])
-            D.append(d)
-            self.xD[d] = scene.f.p_outer
+    """The discrete residual F(x), x = (u dofs, p dofs), of one steady scene on one mesh."""
+
+    def __init__(self, scene, mesh: LagrangeMesh):
+        s = self.scene = scene
+        self.mesh = m = mesh
+        self.degree = m.degree
+        nd = self.nd = m.nd
+        self.N = 2 * nd
+        self.iu, self.ip = np.arange(nd), nd + np.arange(nd)
+        self.locs = np.concatenate([m.locs, m.locs])
+        self.Lp = s.lp_at(m.X)
+        fo = s.f
+        self.bq = fo.b(m.X) if s.forced else None
+        self.qq = fo.q(m.X, self.Lp) if s.forced else None
+        end = int(np.flatnonzero(at(m.locs, 1.0))[0])
+        start = int(np.flatnonzero(at(m.locs, 0.0))[0])
+        self.end = end
+        self.xD = {start: 0.0, end: fo.u_outer}
+        if math.isinf(s.gamma):
+            self.xD[nd + end] = fo.p_outer
         self.D = np.array(sorted(self.xD))
-        self.N = self.ib.N
-        self.Rq = self.ib.global_coordinates()[0]
-        self._forms()
+        self.xDv = np.array([self.xD[int(d)] for d in self.D])
+        # COO pattern of the four blocks (test i, trial j, element e)
+        E = m.edofs
+        nl = E.shape[0]
+        r = np.broadcast_to(E[:, None, :], (nl, nl, m.nel)).ravel()
+        c = np.broadcast_to(E[None, :, :], (nl, nl, m.nel)).ravel()
+        rows = np.concatenate([r, r, r + nd, r + nd])
+        cols = np.concatenate([c, c + nd, c, c + nd])
+        keep = ~np.isin(rows, self.D)
+        self._rows = np.concatenate([rows[keep], self.D])
+        self._cols = np.concatenate([cols[keep], self.D])
+        self._keep = keep
 
-    def _forms(self):
-        from skfem import BilinearForm, LinearForm
-        s = self.scene
-        kin, lam, mu, Y, G = s.kinematics, s.lam, s.mu, s.Y, s.gamma
-
-        def state(w):
-            R = w.x[0]
-            u, du = w.uu, w.uu.grad[0]
-            p, dp = w.pp, w.pp.grad[0]
-            return R, u, du, p, dp, du, u / R
-
-        @LinearForm
-        def residual(v, q, w):
-            R, u, du, p, dp, er, et = state(w)
-            Srr, Stt = physics.stresses(er, et, lam, mu, kin)
-            m, J, c = physics.fluid_coefficients(er, et, kin)
-            Lp = s.lp_at(R)
-            ru = R * R * Srr * v.grad[0] + (2 * R * Stt + R * R * c * dp) * v
-            rp = R * R * m * dp * q.grad[0] - R * R * J * Lp * (Y - p) * q
-            if s.forced:
-                ru = ru - R * R * s.f.b(R) * v
-                rp = rp - R * R * s.f.q(R, Lp) * q
-            return ru + rp
-
-        @BilinearForm
-        def jacobian(du_, dp_, v, q, w):
-            R, u, du, p, dp, er, et = state(w)
-            a_r, a_t, b_r, b_t = physics.stress_derivatives(er, et, lam, mu, kin)
-            m, J, c = physics.fluid_coefficients(er, et, kin)
-            (m_r, m_t), (J_r, J_t), (c_r, c_t) = physics.fluid_derivatives(er, et, kin)
-            Lp = s.lp_at(R)
-            der, det = du_.grad[0], du_ / R
-            ju = (R * R * (a_r * der + a_t * det) * v.grad[0]
-                  + (2 * R * (b_r * der + b_t * det) + R * R * (c_r * der + c_t * det) * dp) * v
-                  + R * R * c * dp_.grad[0] * v)
-            jp = (R * R * ((m_r * der + m_t * det) * dp * q.grad[0] + m * dp_.grad[0] * q.grad[0])
-                  - R * R * Lp * (Y - p) * (J_r * der + J_t * det) * q
-                  + R * R * J * Lp * dp_ * q)
-            return ju + jp
-
-        @LinearForm
-        def robin_res(v, q, w):
-            et = w.uu / w.x[0]
-            _, _, c = physics.fluid_coefficients(0 * et, et, kin)
-            return c * G * (w.pp - s.f.p_outer) * q
-
-        @BilinearForm
-        def robin_jac(du_, dp_, v, q, w):
-            et = w.uu / w.x[0]
-            _, _, c = physics.fluid_coefficients(0 * et, et, kin)
-            _, _, (c_r, c_t) = physics.fluid_derivatives(0 * et, et, kin)
-            return G * (c * dp_ + c_t * du_ / w.x[0] * (w.pp - s.f.p_outer)) * q
-
-        self._res, self._jac, self._rres, self._rjac = residual, jacobian, robin_res, robin_jac
-
-    def _fields(self, basis, x):
-        uu, pp = basis.interpolate(x)
-        return {"uu": uu, "pp": pp}
+    def _state(self, x):
+        m = self.mesh
+        nd = self.nd
+        u, du = m.at_quadrature(x[:nd])
+        p, dp = m.at_quadrature(x[nd:])
+        R = m.X
+        return R, u, p, dp, du, u / R
 
     def residual(self, x):
-        from skfem import asm
-        F = asm(self._res, self.ib, **self._fields(self.ib, x))
-        if 0.0 < self.scene.gamma < math.inf:
-            F = F + asm(self._rres, self.fb, **self._fields(self.fb, x))
-        F[self.D] = x[self.D] - np.array([self.xD[int(d)] for d in self.D])
+        s, m, nd = self.scene, self.mesh, self.nd
+        kin = s.kinematics
+        R, u, p, dp, er, et = self._state(x)
+        Srr, Stt = physics.stresses(er, et, s.lam, s.mu, kin)
+        mm, J, c = physics.fluid_coefficients(er, et, kin)
+        R2 = R * R
+        fu_v = 2 * R * Stt + R2 * c * dp
+        fp_v = -R2 * J * self.Lp * (s.Y - p)
+        if s.forced:
+            fu_v = fu_v - R2 * self.bq
+            fp_v = fp_v - R2 * self.qq
+        F = np.concatenate([m.integrate(fu_v, R2 * Srr), m.integrate(fp_v, R2 * mm * dp)])
+        G = s.gamma
+        if 0.0 < G < math.inf:
+            e = self.end
+            _, _, c1 = physics.fluid_coefficients(0.0 * x[e], x[e], kin)
+            F[nd + e] += c1 * G * (x[nd + e] - s.f.p_outer)
+        F[self.D] = x[self.D] - self.xDv
         return F
 
     def jacobian(self, x):
-        from skfem import asm
-        K = asm(self._jac, self.ib, **self._fields(self.ib, x))
-        if 0.0 < self.scene.gamma < math.inf:
-            K = K + asm(self._rjac, self.fb, **self._fields(self.fb, x))
-        keep = np.ones(self.N)
-        keep[self.D] = 0.0
-        return (sp.diags(keep) @ K + sp.diags(1.0 - keep)).tocsc()
+        s, m, nd = self.scene, self.mesh, self.nd
+        kin = s.kinematics
+        R, u, p, dp, er, et = self._state(x)
+        a_r, a_t, b_r, b_t = physics.stress_derivatives(er, et, s.lam, s.mu, kin)
+        mm, J, c = physics.fluid_coefficients(er, et, kin)
+        (m_r, m_t), (J_r, J_t), (c_r, c_t) = physics.fluid_derivatives(er, et, kin)
+        R2 = R * R
+        L = self.Lp * (s.Y - p)
+        Kuu = m.block(c_dd=R2 * a_r, c_dv=R * a_t, c_vd=2 * R * b_r + R2 * c_r * dp, c_vv=2 * b_t + R * c_t * dp)
+        Kup = m.block(c_vd=R2 * c)
+        Kpu = m.block(c_dd=R2 * m_r * dp, c_dv=R * m_t * dp, c_vd=-R2 * L * J_r, c_vv=-R * L * J_t)
+        Kpp = m.block(c_dd=R2 * mm, c_vv=R2 * J * self.Lp)
+        data = np.concatenate([np.broadcast_to(K, Kuu.shape).ravel() for K in (Kuu, Kup, Kpu, Kpp)])
+        data = np.concatenate([data[self._keep], np.ones(self.D.size)])
+        A = sp.csc_matrix((data, (self._rows, self._cols)), shape=(self.N, self.N))
+        G = s.gamma
+        if 0.0 < G < math.inf:
+            e = self.end
+            _, _, c1 = physics.fluid_coefficients(0.0 * x[e], x[e], kin)
+            _, _, (_, c1_t) = physics.fluid_derivatives(0.0 * x[e], x[e], kin)
+            extra = sp.csc_matrix(([c1 * G, G * c1_t * (x[nd + e] - s.f.p_outer)], ([nd + e, nd + e], [nd + e, e])),
+                                  shape=(self.N, self.N))
+            A = A + extra
+        return A
 
     def admissible(self, x):
         if self.scene.kinematics == "small":
             return True
-        f = self._fields(self.ib, x)
-        return bool(np.all(f["uu"].grad[0] > -1.0) and np.all(f["uu"] / self.Rq > -1.0))
+        _, _, _, _, er, et = self._state(x)
+        return bool(np.all(er > -1.0) and np.all(et > -1.0))
 
     def evaluator(self, x):
-        """Element-wise evaluation of (u, u′, p, p′) at arbitrary points."""
-        edofs = self.bu.element_dofs          # (2 or 3, nel), per-field numbering
-        xu, xp = x[self.iu], x[self.ip]
+        """(u, u′, p, p′) at any points: element values, recovered derivatives."""
+        m, nd = self.mesh, self.nd
+        vals = np.vstack([x[:nd], x[nd:]])
+        rec = DerivativeRecovery(m, m.layer_of_elements(self.scene), vals, parity=(1.0, -1.0))
 
         def interp(R):
             R = np.asarray(R, dtype=float)
-            out = {}
-            for name, vals in (("u", xu), ("p", xp)):
-                v, dv = element_values(self.nodes, edofs, self.degree, vals[None, :], R.ravel())
-                out[name], out["d" + name] = v[0].reshape(R.shape), dv[0].reshape(R.shape)
-            return out
+            flat = R.ravel()
+            v, _ = element_values(m.verts, m.edofs, m.degree, vals, flat)
+            d = rec(flat)
+            return {"u": v[0].reshape(R.shape), "du": d[0].reshape(R.shape),
+                    "p": v[1].reshape(R.shape), "dp": d[1].reshape(R.shape)}
         return interp
 
 
-def element_of(verts, R):
-    """Index of the element [verts[e], verts[e+1]] holding each R (left element at a node)."""
-    return np.clip(np.searchsorted(verts, R, side="left") - 1, 0, verts.size - 2)
-
-
-def element_values(verts, edofs, degree, vals, R, elem=None):
-    """Values and R-derivatives of Lagrange P1/P2 fields ``vals`` (k, ndofs) at R,
-    in element ``elem`` (default: the element holding R); returns two (k, len(R)) arrays."""
-    R = np.asarray(R, dtype=float)
-    e = element_of(verts, R) if elem is None else elem
-    h = verts[e + 1] - verts[e]
-    xi = (R - verts[e]) / h
-    if degree == 1:
-        N = np.array([1 - xi, xi])
-        dN = np.array([-np.ones_like(xi), np.ones_like(xi)]) / h
-    else:
-        N = np.array([(1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)])
-        dN = np.array([4 * xi - 3, 4 * xi - 1, 4 - 8 * xi]) / h
-    loc = vals[:, edofs[:, e]]                 # (k, nloc, len(R))
-    return np.einsum("knr,nr->kr", loc, N), np.einsum("knr,nr->kr", loc, dN)
-
-
 class FEMBackend(Backend):
+    """Lagrange P2 (``fem``, order 3 in L² and max) or P1 (``fem-p1``, order 2) Galerkin,
+    steady (Newton) and dynamic small strain (method of lines, fem_dynamic.py)."""
     serves = frozenset({("finite", "steady"), ("small", "steady"), ("small", "dynamic")})
     default_n = 100
     dynamic_n = 100
-    tol_n = 16
+    tol_n = 8
+    options = {"graded": "cluster nodes in boundary layers (default True)",
+               "rtol": "dynamic: BDF relative tolerance (default 1e-8)",
+               "times": "dynamic --tol: the times the estimate covers",
+               "xtol": "Newton step tolerance", "ftol": "Newton backward-error tolerance",
+               "maxiter": "Newton iteration cap"}
 
     def __init__(self, degree: int = 2):
         if degree not in (1, 2):
-            from edema_verify.scene import ValidationError
             raise ValidationError(f"fem degree must be 1 or 2, got {degree}")
         self.degree = degree
         self.name = "fem" if degree == 2 else "fem-p1"
-        # P1's max-norm rate is pre-asymptotic (≈1.8 at 640 elements) so only P2 declares it
-        self.orders = {"L2": degree + 1.0, "H1": float(degree)}
+        # P1's max-norm rate is pre-asymptotic (≈1.8 at 640 elements) so only P2 declares it;
+        # "H1" is the error of the recovered derivative: O(h^{k+1}), like the values
+        self.orders = {"L2": degree + 1.0, "H1": degree + 1.0}
         if degree == 2:
             self.orders["max"] = 3.0
+        self.certify_order = degree + 1.0
         # dynamics: u is the exact integral of e = (p + c)/M, so it gains an order in P2
         # (P1's u is held to 2 by c = −3∫r²p); u′ = e − 2u/R follows p's L² order
         self.dynamic_orders = ({"p": {"L2": 2.0, "H1": 1.0}, "u": {"L2": 2.0, "H1": 2.0}} if degree == 1 else
                                {"p": {"max": 3.0, "L2": 3.0, "H1": 2.0}, "u": {"max": 4.0, "L2": 4.0, "H1": 3.0}})
+        self.dynamic_certify_order = 2.0 if degree == 1 else 3.0
+        self.refinement = (20, range(0, 6)) if degree == 1 else (10, range(0, 7))
+        self.dynamic_refinement = (10, range(0, 5)) if degree == 1 else (5, range(0, 5))
+        self.tolerances = [1e-4, 1e-5, 1e-6, 1e-7] if degree == 1 else [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]
+        self.dynamic_settings = ([50, 100, 200, 400, 800, 1600] if degree == 1 else [12, 25, 50, 100, 200, 400])
 
-    def _solve_tol(self, scene, tol, **options):
-        if scene.regime == "dynamic":       # --tol is the time integrator's rtol
-            from .fem_dynamic import solve_dynamic
-            return solve_dynamic(scene, self.dynamic_n, self.degree, rtol=tol, name=self.name)
-        return super()._solve_tol(scene, tol, **options)
+    def _solve_dynamic(self, scene, n, rtol=1e-8, **_):
+        from .fem_dynamic import solve_dynamic
+        return solve_dynamic(scene, n, self.degree, rtol=rtol, name=self.name)
 
     def _solve(self, scene, n, level=0, guess=None, graded=True, rtol=1e-8, **newton_opts):
         if scene.regime == "dynamic":
-            from .fem_dynamic import solve_dynamic
-            return solve_dynamic(scene, n * 2 ** level, self.degree, rtol=rtol, name=self.name)
+            return self._solve_dynamic(scene, n * 2 ** level, rtol=rtol)
         t0 = time.perf_counter()
-        nodes = layer_grid(scene, n, level, graded=graded)
-        make = lambda sc: FEMSystem(sc, nodes, self.degree)
-        first = make(scene)
-        make_cached = lambda sc: first if sc is scene else make(sc)
+        nodes = layer_grid(scene, n, level, graded=graded, origin=ORIGIN[self.degree])
+        mesh = LagrangeMesh(nodes, self.degree)
+        first = FEMSystem(scene, mesh)
+        make = lambda sc: first if sc is scene else FEMSystem(sc, mesh)
         warm = None
         if guess is not None:
-            g = guess.eval(first.ib.doflocs[0])
-            warm = np.where(np.isin(np.arange(first.N), first.iu), g["u"], g["p"])
+            g = guess.eval(mesh.locs)
+            warm = np.concatenate([g["u"], g["p"]])
         t1 = time.perf_counter()
-        sysm, res, info = solve_nonlinear(scene, make_cached, lambda st: np.zeros(st.N), warm=warm,
-                                          **newton_opts)
+        sysm, res, info = solve_nonlinear(scene, make, lambda st: np.zeros(st.N), warm=warm, **newton_opts)
         t2 = time.perf_counter()
         interp = sysm.evaluator(res.x)
-        locs = sysm.ib.doflocs[0]
-        order = np.argsort(locs[sysm.iu])
-        R = locs[sysm.iu][order]
-        return Solution(scene=scene, backend=self.name, R=R, u=res.x[sysm.iu][order], p=res.x[sysm.ip][order],
-                        interpolant=interp, converged=True, message="Newton converged",
-                        iterations=res.iterations, residual=res.residual,
+        order = np.argsort(mesh.locs)
+        R = mesh.locs[order]
+        t3 = time.perf_counter()
+        return Solution(scene=scene, backend=self.name, R=R, u=res.x[:sysm.nd][order], p=res.x[sysm.nd:][order],
+                        interpolant=interp, message="Newton converged",
+                        iterations=res.iterations, backward_error=res.residual,
                         resolution={"elements": int(nodes.size - 1), "degree": self.degree, "n": n,
                                     "level": level, "nodes": int(R.size)},
-                        setup_time=t1 - t0, solve_time=t2 - t1,
+                        setup_time=(t1 - t0) + (t3 - t2), solve_time=t2 - t1,
                         diagnostics={"newton_step": res.step, "continuation": info["continuation"],
                                      "unknowns": int(sysm.N)})

@@ -37,7 +37,7 @@ from edema_verify.grids import layer_grid
 from edema_verify.mol import check_forcing, dirichlet_form, integrate, neumann_form, onto_constraint
 from edema_verify.solution import DynamicSolution
 
-from .fem import at, element_of, element_values
+from .fem_common import at, element_of, element_values
 
 __all__ = ["FEMMOLSystem", "solve_dynamic"]
 

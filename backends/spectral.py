@@ -34,11 +34,12 @@ import time
 import numpy as np
 
 from edema_verify import physics
-from edema_verify.newton import ConvergenceError, solve_nonlinear
-from edema_verify.norms import field_scale, relative_fields
+from edema_verify.errors import ConvergenceError, ValidationError
+from edema_verify.newton import solve_nonlinear
+from edema_verify.norms import field_scale
 from edema_verify.solution import Solution
 
-from .base import Backend, compare_points, field_differences
+from .base import Backend
 
 __all__ = ["SpectralBackend", "SpectralSystem", "pieces", "cheb", "cheb_coefficients"]
 
@@ -108,22 +109,16 @@ class _Piece:
         self.Et = np.diag(1.0 / self.safeR)
         if self.centre:
             self.Et[0] = self.D[0]
-        w = np.where(np.arange(N + 1) % 2 == 0, 1.0, -1.0)
-        w[0] *= 0.5
-        w[-1] *= 0.5
-        self.bary = w
 
-    def interpolate(self, vals, R):
-        """Barycentric interpolation of nodal ``vals`` (k, N+1) at points R."""
-        d = R[:, None] - self.R[None, :]
-        exact = np.isclose(d, 0.0, atol=1e-15 * max(1.0, self.b))
-        d = np.where(exact, 1.0, d)
-        W = self.bary[None, :] / d
-        out = (W @ vals.T) / W.sum(axis=1)[:, None]
-        hit = exact.any(axis=1)
-        if np.any(hit):
-            out[hit] = vals.T[np.argmax(exact[hit], axis=1)]
-        return out.T
+    def chebyshev(self, vals):
+        """Chebyshev coefficients (N+1, k) of the interpolants of nodal ``vals`` (k, N+1)."""
+        return np.array([cheb_coefficients(v) for v in vals]).T
+
+    def evaluate(self, coef, R):
+        """The interpolants with coefficients ``coef`` (N+1, k) at R (Clenshaw), shape (k, len(R))."""
+        from numpy.polynomial.chebyshev import chebval
+        x = np.clip(2.0 * (R - self.a) / (self.b - self.a) - 1.0, -1.0, 1.0)
+        return chebval(x, coef)
 
 
 class SpectralSystem:
@@ -298,9 +293,7 @@ class SpectralSystem:
 
     def evaluator(self, x):
         parts = self.split(x)
-        data = []
-        for pc, (u, p) in zip(self.P, parts):
-            data.append(np.array([u, pc.D @ u, p, pc.D @ p]))
+        coef = [pc.chebyshev(np.array([u, pc.D @ u, p, pc.D @ p])) for pc, (u, p) in zip(self.P, parts)]
         edges = np.array([pc.b for pc in self.P[:-1]])
 
         def interp(R):
@@ -311,7 +304,7 @@ class SpectralSystem:
             for k, pc in enumerate(self.P):
                 sel = idx == k
                 if np.any(sel):
-                    out[:, sel] = pc.interpolate(data[k], flat[sel])
+                    out[:, sel] = pc.evaluate(coef[k], flat[sel])
             return {name: out[i].reshape(R.shape) for i, name in enumerate(("u", "du", "p", "dp"))}
         return interp
 
@@ -334,17 +327,22 @@ class SpectralSystem:
 
 
 class SpectralBackend(Backend):
+    """Piecewise Chebyshev collocation: exponential convergence, the accuracy anchor."""
     name = "spectral"
     serves = frozenset({("finite", "steady"), ("small", "steady")})
     orders = {}                  # no algebraic order: convergence is exponential in N
     convergence = "exponential"
     default_n = 32
     tol_n = 12
+    options = {"xtol": "Newton step tolerance", "ftol": "Newton backward-error tolerance",
+               "maxiter": "Newton iteration cap", "n0": "--tol: the first N"}
+    refinement = [4, 6, 8, 10, 12, 14, 16, 20, 24]
+    tolerances = [1e-4, 1e-6, 1e-8, 1e-10, 1e-12]
+    fixed = [6, 8, 10, 12, 16, 20]
 
     def _solve(self, scene, n, level=0, guess=None, **newton_opts):
         N = int(n) * 2 ** int(level)
         if N < 2:
-            from edema_verify.scene import ValidationError
             raise ValidationError(f"spectral needs n >= 2 points per piece, got {N}")
         return self._solve_points(scene, N, guess=guess, **newton_opts)
 
@@ -367,56 +365,72 @@ class SpectralBackend(Backend):
         tail = sysm.tail(res.x)
         t3 = time.perf_counter()
         return Solution(scene=scene, backend=self.name, R=R, u=u, p=p, interpolant=sysm.evaluator(res.x),
-                        converged=True, message="Newton converged", iterations=res.iterations,
-                        residual=res.residual,
+                        message="Newton converged", iterations=res.iterations, backward_error=res.residual,
                         resolution={"points_per_piece": N, "pieces": len(pcs), "n": N, "nodes": int(R.size)},
                         setup_time=(t1 - t0) + (t3 - t2), solve_time=t2 - t1,
                         diagnostics={"newton_step": res.step, "continuation": info["continuation"],
                                      "unknowns": int(sysm.N), "coefficient_tail": tail,
                                      "piece_edges": [pc[0] for pc in pcs] + [1.0]})
 
-    def _solve_tol(self, scene, tol, n0=None, **newton_opts):
-        """Grow N (×1.5) until both the coefficient tails of u and p and the change
-        from the previous N (relative, per field) are ≤ tol. The change bounds the
-        previous solution's error, so it is a conservative estimate for the
-        accepted one; the tail alone can miss error that p's equation passes to a
-        much smaller u (u ≈ (p − p̄)/M when Γ̄ → 0)."""
+    def _solve_tol(self, scene, tol, n0=None, times=None, **newton_opts):
+        """Grow N (×1.5) and compare successive answers in every reported quantity.
+        With c_k the change from N_{k−1} to N_k (≈ the error of N_{k−1}) and
+        r = c_k/c_{k−1} the observed decay over the last N_{k−1} − N_{k−2} points (the
+        worst over the quantities above rounding), geometric convergence in N predicts
+        the next decay r^q, q = (N_k − N_{k−1})/(N_{k−1} − N_{k−2}), so the error of the
+        accepted answer N_k is SAFETY · c_k r^q/(1 − r^q). Needs r ≤ 1/2; rounding
+        (∝ N²·eps) floors every estimate. If the changes level off above tol, the solve
+        fails loudly."""
+        from edema_verify.quantities import estimate_record, probe, relative_differences, steady_quantities, worst
+        t_start = time.perf_counter()
         N = int(n0 or self.tol_n)
-        sol, history = None, []
-        setup = solve = 0.0
+        sols, changes, history = [], [], []
+        setup = 0.0
         while True:
-            prev = sol
+            prev = sols[-1] if sols else None
             try:
                 sol = self._solve_points(scene, N, guess=prev, **newton_opts)
-            except ConvergenceError as exc:
+            except ConvergenceError:
                 # an under-resolved polynomial can have no nearby discrete solution: refine
                 # (cold start) until one converges, then carry on from there
                 if prev is not None or N >= N_MAX or len(history) >= 3:
                     raise
-                history.append((N, math.inf, math.inf))
-                sol, N = None, int(math.ceil(1.5 * N / 2.0) * 2)
+                history.append((N, math.inf))
+                N = int(math.ceil(1.5 * N / 2.0) * 2)
                 continue
             setup += sol.setup_time
-            solve += sol.solve_time
-            tl = sol.diagnostics["coefficient_tail"]
-            rel = max(tl["u_rel"], tl["p_rel"])
-            change = math.inf
+            sols.append(sol)
             if prev is not None:
-                pts = compare_points(sol)
-                d = field_differences(prev, sol, pts)
-                change = max(relative_fields(prev.eval(pts), sol.eval(pts)).values())
-            est = max(rel, change)
-            history.append((N, rel, change))
-            if est <= tol:
-                sol.error_estimate = {"p": max(tl["p"], d["p"]), "u": max(tl["u"], d["u"]), "relative": est,
-                                      "method": "chebyshev tail and change from the previous N"}
-                sol.setup_time, sol.solve_time = setup, solve
-                sol.diagnostics["resolution_history"] = history
-                return sol
-            plateau = len(history) >= 3 and min(history[-1][1:]) > 0.25 * min(history[-3][1:]) and \
-                history[-1][2] > 0.25 * history[-3][2]
-            if plateau or N >= N_MAX:
-                why = "the solution stopped improving (rounding plateau)" if plateau else f"N reached {N_MAX}"
-                raise ConvergenceError(f"spectral: tolerance {tol:g} not reached: {why}; (N, tail, change): "
-                                       + ", ".join(f"({n}, {r:.1e}, {c:.1e})" for n, r, c in history))
+                P = probe(prev)
+                changes.append(relative_differences(steady_quantities(prev, P), steady_quantities(sol, P)))
+                history.append((N, worst(changes[-1])))
+            if len(changes) >= 2:
+                from edema_verify.certify import SAFETY
+                noise = 2.0 * np.finfo(float).eps * N * N
+                c1, c2 = changes[-2], changes[-1]
+                live = [k for k in c2 if c1[k] > 10 * noise]
+                r = max((c2[k] / c1[k] for k in live), default=0.0)
+                Ns = [x.resolution["points_per_piece"] for x in sols[-3:]]
+                q = (Ns[2] - Ns[1]) / max(Ns[1] - Ns[0], 1)
+                est = None
+                if r <= 0.5:
+                    rn = r ** q
+                    est = {k: max(SAFETY * c2[k] * rn / (1.0 - rn), noise) for k in c2}
+                elif max(worst(c1), worst(c2)) <= tol / (10.0 * SAFETY):
+                    # changes far below tol but not decaying: rounding noise (e.g. u ≡ 0 at
+                    # Γ̄ = 0); their amplitude bounds the error
+                    est = {k: SAFETY * max(c1[k], c2[k], noise) for k in c2}
+                if est is not None:
+                    if worst(est) <= tol:
+                        sol.error_estimate = estimate_record(
+                            est, "geometric remainder of the changes between successive N" if r <= 0.5 else
+                            "changes between successive N at the rounding level", decay=r)
+                        sol.setup_time, sol.solve_time = setup, time.perf_counter() - t_start - setup
+                        sol.diagnostics["resolution_history"] = history
+                        return sol
+                plateau = len(changes) >= 3 and worst(changes[-1]) > 0.25 * worst(changes[-3])
+                if plateau or N >= N_MAX:
+                    why = "the solution stopped improving (rounding plateau)" if plateau else f"N reached {N_MAX}"
+                    raise ConvergenceError(f"spectral: tolerance {tol:g} not reached: {why}; (N, change): "
+                                           + ", ".join(f"({n}, {c:.1e})" for n, c in history))
             N = int(math.ceil(1.5 * N / 2.0) * 2)

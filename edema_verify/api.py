@@ -1,44 +1,148 @@
-"""One entry point: ``solve(scene, backend, n=..., tol=...)`` over a registry of backends."""
+"""One entry point, ``solve(scene, backend, n=..., tol=...)``, over a registry of backends.
+
+A backend is named by
+
+* a built-in name (:data:`BUILTIN`),
+* a name registered by an installed distribution under the entry-point group
+  ``edema_verify.backends`` (``name = "package.module:Class"``), or
+* a spec ``package.module:Class`` (any importable Backend subclass, or an instance).
+
+Modules import lazily, so a steady fd solve pays for nothing else. One instance
+is cached per name; backends keep no per-call state (backends/base.py).
+
+>>> from edema_verify.api import solve
+>>> sol = solve("fig3", "fd", n=200)
+>>> round(float(sol.eval([0.0])["p"][0]), 3)
+0.538
+>>> sol = solve("fig3", "collocation", tol=1e-6)
+>>> sol.error_estimate["relative"] <= 1e-6
+True
+"""
 from __future__ import annotations
 
 import importlib
+import threading
 
-from .scene import Scene, ValidationError, named_scene
+from .errors import ValidationError
+from .scene import Scene, named_scene
 
-__all__ = ["solve", "BACKENDS", "get_backend", "backend_names"]
+__all__ = ["solve", "BUILTIN", "get_backend", "backend_names", "backend_class"]
 
-#: name -> "module:Class"; modules import lazily so a steady fd solve pays for nothing else.
-BACKENDS = {
+#: name -> "module:Class"
+BUILTIN = {
     "fd": "edema_verify.backends.fd:FDBackend",
     "collocation": "edema_verify.backends.collocation:CollocationBackend",
     "fem": "edema_verify.backends.fem:FEMBackend",
     "fem-p1": "edema_verify.backends.fem:FEMBackend",
     "spectral": "edema_verify.backends.spectral:SpectralBackend",
 }
+BACKENDS = BUILTIN          # the name the first wave used
 #: constructor arguments of registry entries that share a class
 CONFIG = {"fem": {"degree": 2}, "fem-p1": {"degree": 1}}
 
-_cache = {}
+_cache: dict = {}
+_lock = threading.Lock()
+GROUP = "edema_verify.backends"
 
 
-def backend_names():
-    return list(BACKENDS)
+def _entry_points() -> dict:
+    from importlib.metadata import entry_points
+    try:
+        return {ep.name: ep for ep in entry_points(group=GROUP)}
+    except Exception:         # pragma: no cover - a broken environment must not break the built-ins
+        return {}
+
+
+def backend_names() -> list:
+    """Built-in names, then installed plug-ins (entry points), in that order."""
+    return list(BUILTIN) + sorted(n for n in _entry_points() if n not in BUILTIN)
+
+
+def _load(spec: str):
+    mod, _, attr = spec.partition(":")
+    if not mod or not attr:
+        raise ValidationError(f"backend spec must be 'package.module:Class', got {spec!r}")
+    try:
+        module = importlib.import_module(mod)
+    except ImportError as exc:
+        raise ValidationError(f"backend {spec!r}: cannot import {mod!r} ({exc})") from None
+    obj = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValidationError(f"backend {spec!r}: {mod!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    return obj
+
+
+def _instantiate(obj, spec, config):
+    from .backends.base import Backend
+    if isinstance(obj, type):
+        if not issubclass(obj, Backend):
+            raise ValidationError(f"backend {spec!r} is not a subclass of edema_verify.backends.base.Backend")
+        obj = obj(**config)
+    if not isinstance(obj, Backend):
+        raise ValidationError(f"backend {spec!r} is not an edema_verify Backend (got {type(obj).__name__})")
+    return obj
+
+
+def backend_class(name: str):
+    """The class behind a backend name or spec (for listing without instantiating twice)."""
+    return type(get_backend(name))
 
 
 def get_backend(name: str, **config):
-    if name not in BACKENDS:
-        raise ValidationError(f"backend must be one of {', '.join(BACKENDS)}, got {name!r}")
+    """The (cached) backend instance for a built-in name, an entry-point name or a spec."""
+    if not isinstance(name, str) or not name:
+        raise ValidationError(f"backend must be a name or 'package.module:Class', got {name!r}")
     key = (name, tuple(sorted(config.items())))
-    if key not in _cache:
-        mod, cls = BACKENDS[name].split(":")
-        _cache[key] = getattr(importlib.import_module(mod), cls)(**{**CONFIG.get(name, {}), **config})
-    return _cache[key]
+    with _lock:
+        if key in _cache:
+            return _cache[key]
+    if name in BUILTIN:
+        obj = _instantiate(_load(BUILTIN[name]), name, {**CONFIG.get(name, {}), **config})
+    elif ":" in name:
+        obj = _instantiate(_load(name), name, config)
+    else:
+        eps = _entry_points()
+        if name not in eps:
+            raise ValidationError(f"backend must be one of {', '.join(backend_names())} or "
+                                  f"'package.module:Class', got {name!r}")
+        try:
+            loaded = eps[name].load()
+        except Exception as exc:
+            raise ValidationError(f"backend {name!r}: its entry point failed to load ({exc})") from None
+        obj = _instantiate(loaded, name, config)
+    with _lock:
+        return _cache.setdefault(key, obj)
 
 
 def solve(scene, backend: str = "fd", *, n=None, tol=None, **options):
-    """Solve ``scene`` (a Scene or a named scene) with ``backend`` at resolution ``n``
-    or to relative accuracy ``tol``. Returns a verified Solution or raises
-    ConvergenceError / Unsupported / ValidationError."""
+    """Solve ``scene`` with ``backend``.
+
+    Parameters
+    ----------
+    scene : Scene or str
+        The problem (a :class:`~edema_verify.scene.Scene`, or a named scene such as ``"fig3"``).
+    backend : str
+        A backend name or ``package.module:Class`` spec (module docstring).
+    n : int, optional
+        Fixed resolution (grid cells, elements, mesh intervals or points per piece).
+    tol : float, optional
+        Target relative accuracy of every reported quantity (the backend adapts; the
+        answer's ``error_estimate`` certifies it). Give ``n`` or ``tol``, not both.
+    **options
+        ``level``/``guess`` (fixed resolution), ``times`` (dynamic ``--tol``), and the
+        options the backend declares (``Backend.options``); anything else is refused.
+
+    Returns
+    -------
+    Solution or DynamicSolution
+        A verified answer.
+
+    Raises
+    ------
+    ValidationError, Unsupported, ConvergenceError
+    """
     if isinstance(scene, str):
         scene = named_scene(scene)
     if not isinstance(scene, Scene):

@@ -1,43 +1,29 @@
 """``edema-verify``: a thin argparse layer over the API (shared/INTERFACE.md).
 
 Exit codes: 0 solved; 2 bad input or a scene the backend cannot serve; 3 the
-solver did not converge. Errors are one line on stderr, never a traceback.
+solver did not converge (or a numerical library failed under it); 1 a verb's
+own verdict (``stress``: a silent wrong answer; ``check``: a failing field).
+Errors are one line on stderr, never a traceback (``EDEMA_DEBUG=1`` shows it).
+Output piped into a program that stops reading (``| head``) ends quietly.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import os
 import sys
 import time
 
 import numpy as np
 
-__all__ = ["main", "solution_record", "jsonable"]
+from .errors import ConvergenceError, Unsupported, ValidationError
+
+__all__ = ["main", "build_parser", "add_scene_arguments", "scene_from_args", "parse_settings", "floats"]
 
 
-def jsonable(obj):
-    """Make obj JSON-safe: numpy → Python, ±inf → "inf"/"-inf", NaN → null."""
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        if math.isnan(v):
-            return None
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    return obj
-
-
-def _floats(text, name):
-    from .scene import ValidationError
+def floats(text, name):
+    """A comma-separated list of finite numbers."""
     try:
         vals = [float(t) for t in text.split(",") if t.strip()]
     except ValueError:
@@ -47,75 +33,79 @@ def _floats(text, name):
     return vals
 
 
-def solution_record(sol, scene_name, backend, at=None, times=None, wall=None) -> dict:
-    """The INTERFACE.md JSON object for a solution."""
-    from .scene import ValidationError
-    diag = {"error_estimate": sol.error_estimate, "resolution": sol.resolution,
-            "iterations": sol.iterations, "residual": sol.residual, "message": sol.message,
-            "setup_time_s": sol.setup_time, "solve_time_s": sol.solve_time}
-    diag.update(sol.diagnostics)
-    rec = {"scene": scene_name, "backend": backend, "params": sol.scene.params(),
-           "converged": bool(sol.converged), "wall_time_s": wall if wall is not None else sol.wall_time,
-           "diagnostics": diag}
-    R = np.asarray(at if at is not None else np.sort(sol.R), dtype=float)
-    if np.any(R < 0) or np.any(R > 1):
-        raise ValidationError("--at points must lie in [0, 1]")
-    keys = ("p", "f", "u", "J", "strain_r", "strain_t", "compressive_stress_r", "compressive_stress_t")
-    if sol.scene.regime == "dynamic":
-        t = np.asarray(times if times is not None else sol.default_times(), dtype=float)
-        if np.any(t < 0) or np.any(t > sol.scene.t_end):
-            raise ValidationError(f"--times must lie in [0, t_end = {sol.scene.t_end}]")
-        fields = sol.fields(R, t)
-        rec["t"] = t.tolist()
-        rec["t_ss"] = sol.t_ss()
-    else:
-        fields = sol.fields(R)
-        rec["periphery"] = sol.periphery()
-    rec["at"] = {"R": R.tolist(), **{k: np.asarray(fields[k]).tolist() for k in keys}}
-    return jsonable(rec)
-
-
-def _cmd_solve(args) -> int:
-    from .api import get_backend
-    from .scene import ValidationError, named_scene
+def parse_settings(items) -> dict:
     settings = {}
-    for item in args.set or []:
+    for item in items or []:
         if "=" not in item:
             raise ValidationError(f"--set takes KEY=VALUE, got {item!r}")
         k, v = item.split("=", 1)
         settings[k.strip()] = v.strip()
-    scene = named_scene(args.scene, **settings)
+    return settings
+
+
+def add_scene_arguments(p, default=None, required=False):
+    """--scene NAME | --scene-file FILE, --set KEY=VALUE (repeatable)."""
+    g = p.add_mutually_exclusive_group(required=required)
+    g.add_argument("--scene", default=None, help=f"named scene: fig3, fig5, table2{f' (default {default})' if default else ''}")
+    g.add_argument("--scene-file", help="TOML scene file ([si] or [dimensionless] table)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene key (repeatable)")
+    p.set_defaults(_default_scene=default)
+
+
+def scene_from_args(args):
+    """The :class:`~edema_verify.scenefile.SceneSpec` the arguments name."""
+    from .scenefile import resolve_scene
+    name = args.scene if (args.scene or args.scene_file) else args._default_scene
+    return resolve_scene(name, args.scene_file, parse_settings(args.set))
+
+
+def _cmd_solve(args) -> int:
+    from .api import get_backend
+    from .jsonio import solution_record
+    from .scenefile import Units
+    spec = scene_from_args(args)
+    scene = spec.scene
     if args.n is not None and args.n < 1:
-        raise ValidationError(f"--n must be >= 1, got {args.n}")
+        raise ValidationError(f"--n must be an integer >= 1, got {args.n}")
     if args.tol is not None and not (args.tol > 0 and math.isfinite(args.tol)):
         raise ValidationError(f"--tol must be finite and > 0, got {args.tol}")
-    at = _floats(args.at, "--at") if args.at else None
-    times = _floats(args.times, "--times") if args.times else None
+    units = None
+    if args.units == "si":
+        if spec.scales is None:
+            raise ValidationError("--units si needs a scene in SI units (--scene table2 or a --scene-file with [si])")
+        units = Units(spec.scales)
+    at = floats(args.at, "--at") if args.at else None
+    times = floats(args.times, "--times") if args.times else None
+    if units is not None:
+        at, times = units.points(at), units.times(times)
+    if times is not None and scene.regime != "dynamic":
+        raise ValidationError("--times applies to dynamic scenes only")
     be = get_backend(args.backend)
     be.check(scene)
+    opts = {"times": times} if (times is not None and args.tol is not None) else {}
     t0 = time.perf_counter()
-    sol = be.solve(scene, n=args.n, tol=args.tol)
+    sol = be.solve(scene, n=args.n, tol=args.tol, **opts)
     wall = time.perf_counter() - t0
-    rec = solution_record(sol, args.scene, args.backend, at, times, wall)
+    rec = solution_record(sol, spec.label, args.backend, at, times, wall, units=units)
     if args.json:
         print(json.dumps(rec))
-    else:
-        d = rec["diagnostics"]
-        print(f"{args.scene} / {args.backend}: converged in {wall:.3f} s "
-              f"({d.get('iterations')} iterations, resolution {d.get('resolution')})")
-        print(f"error estimate: {d.get('error_estimate')}")
-        a = rec["at"]
-        print(f"{'R':>10} {'p':>14} {'u':>14} {'J':>12}")
-        idx = range(len(a["R"])) if len(a["R"]) <= 21 else np.linspace(0, len(a["R"]) - 1, 21).astype(int)
-        for i in idx:
-            if "t" in rec:
-                print(f"{a['R'][i]:10.5f} {a['p'][-1][i]:14.8g} {a['u'][-1][i]:14.8g} {a['J'][-1][i]:12.8g}")
-            else:
-                print(f"{a['R'][i]:10.5f} {a['p'][i]:14.8g} {a['u'][i]:14.8g} {a['J'][i]:12.8g}")
-        if "periphery" in rec:
-            print("periphery:", rec["periphery"])
-        if "t_ss" in rec:
-            print("t_ss:", rec["t_ss"])
+        return 0
+    d = rec["diagnostics"]
+    print(f"{spec.label} / {args.backend}: converged in {wall:.3f} s (resolution {d.get('resolution')})")
+    est = d.get("error_estimate")
+    if est:
+        print(f"certified relative error ≤ {est['relative']:.2e} in every reported quantity ({est['method']})")
+    a = rec["at"]
+    unit = lambda k: f" [{rec['units'][k]}]" if "units" in rec else ""
+    print(f"{'R' + unit('R'):>14} {'p' + unit('p'):>16} {'u' + unit('u'):>16} {'J':>12}")
+    idx = range(len(a["R"])) if len(a["R"]) <= 21 else np.linspace(0, len(a["R"]) - 1, 21).astype(int)
+    last = (lambda v: v[-1]) if "t" in rec else (lambda v: v)
+    for i in idx:
+        print(f"{a['R'][i]:14.6g} {last(a['p'])[i]:16.8g} {last(a['u'])[i]:16.8g} {last(a['J'])[i]:12.8g}")
+    if "periphery" in rec:
+        print("periphery:", ", ".join(f"{k} = {v:.6g}" for k, v in rec["periphery"].items()))
+    if "t_ss" in rec:
+        print("t_ss:", rec["t_ss"], unit("t_ss"))
     return 0
 
 
@@ -123,32 +113,25 @@ def build_parser():
     ap = argparse.ArgumentParser(prog="edema-verify", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="verb", required=True)
     s = sub.add_parser("solve", help="solve one scene with one backend")
-    s.add_argument("--scene", required=True)
-    s.add_argument("--backend", required=True)
-    s.add_argument("--set", action="append", metavar="KEY=VALUE")
+    add_scene_arguments(s, required=True)
+    s.add_argument("--backend", required=True, help="a backend name, or package.module:Class")
     g = s.add_mutually_exclusive_group()
     g.add_argument("--n", type=int)
     g.add_argument("--tol", type=float)
-    s.add_argument("--at")
-    s.add_argument("--times")
+    s.add_argument("--at", help="comma-separated R (dimensionless, or m with --units si)")
+    s.add_argument("--times", help="comma-separated t (dimensionless, or s with --units si)")
+    s.add_argument("--units", choices=("dimensionless", "si"), default="dimensionless")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=_cmd_solve)
-    _add_study_verbs(sub)
+    from . import verbs           # the study verbs: import errors must surface, not drop verbs silently
+    verbs.register(sub)
     return ap
 
 
-def _add_study_verbs(sub):
-    try:
-        from . import studies_cli
-    except ImportError:  # pragma: no cover
-        return
-    studies_cli.register(sub)
+_NUMERICAL = (ArithmeticError, np.linalg.LinAlgError, MemoryError)
 
 
 def main(argv=None) -> int:
-    from .backends.base import Unsupported
-    from .newton import ConvergenceError
-    from .scene import ValidationError
     ap = build_parser()
     try:
         args = ap.parse_args(argv)
@@ -157,11 +140,33 @@ def main(argv=None) -> int:
     try:
         return int(args.func(args) or 0)
     except (ValidationError, Unsupported) as exc:
-        print(f"edema-verify: error: {exc}", file=sys.stderr)
+        _err(f"edema-verify: error: {exc}")
         return 2
     except ConvergenceError as exc:
-        print(f"edema-verify: not converged: {exc}", file=sys.stderr)
+        _err(f"edema-verify: not converged: {exc}")
         return 3
+    except BrokenPipeError:
+        # the reader went away (``| head``): stop quietly, and keep the interpreter's
+        # final flush of stdout from raising again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
+    except KeyboardInterrupt:
+        _err("edema-verify: interrupted")
+        return 130
+    except _NUMERICAL as exc:
+        if os.environ.get("EDEMA_DEBUG"):
+            raise
+        _err(f"edema-verify: not converged: numerical failure ({type(exc).__name__}: {_one_line(exc)})")
+        return 3
+
+
+def _one_line(exc):
+    return " ".join(str(exc).split())[:300]
+
+
+def _err(msg):
+    print(" ".join(msg.split("\n")), file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover

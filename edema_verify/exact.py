@@ -21,7 +21,7 @@ import threading
 
 import numpy as np
 
-__all__ = ["ExactSmallStrain", "exact_small_strain"]
+__all__ = ["ExactSmallStrain", "exact_small_strain", "exact_solution", "LaplaceReference"]
 
 _SWITCH = 1.0
 _N = np.arange(1, 13)
@@ -260,3 +260,14 @@ class LaplaceReference:
         while h(hi) > 0:
             hi *= 2
         return float(brentq(h, lo, hi, xtol=1e-15, rtol=1e-10))
+
+
+def exact_solution(scene, nodes: int = 2001):
+    """The closed form as a :class:`~edema_verify.solution.Solution` (so every derived
+    quantity, periphery maximum and the outflow come through the same code as a backend's)."""
+    from .solution import Solution
+    ex = ExactSmallStrain(scene)
+    R = np.unique(np.concatenate([np.linspace(0.0, 1.0, nodes), scene.bounds]))
+    e = ex.eval(R)
+    return Solution(scene=scene, backend="exact", R=R, u=e["u"], p=e["p"], interpolant=ex.eval,
+                    message="closed form (MODEL.md §2)")

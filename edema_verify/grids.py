@@ -5,6 +5,16 @@ p has boundary layers of width δ = 1/k at the layer ends; there points are
 clustered by a sinh map (one end) or a tanh map (both ends) whose end
 spacing is ``min(1, 4δ/w)`` times the uniform one. Grids at level ℓ use 2^ℓ times the base cells per layer with the
 same map, so successive levels are nested (Richardson estimates use that).
+
+``origin = γ > 1`` also grades the core layer towards R = 0 by the power map
+s ↦ s^γ (first cell h^γ of the core's width). The spherical operators carry R²
+weights that vanish at the centre, so a uniform grid resolves the centre worst:
+fd's centre strains there carry an h² log h term (its truncation error ∝ R h³ per
+cell integrates to a logarithm through the 1/R² of the operator), which stops
+Richardson extrapolation at R = 0, and fem's element derivative at R = 0 loses an
+order. γ = 1.5 makes the centre cells' error summable (no log) and restores the
+full order of the fem derivative there (measured: P2's u′(0) O(h³), P1's O(h²)
+with γ = 2).
 """
 from __future__ import annotations
 
@@ -42,12 +52,15 @@ def base_cells(scene, n: int, minimum: int = 2) -> list:
     return [max(minimum, int(round(n * (c - a)))) for a, c, _ in scene.layers]
 
 
-def layer_grid(scene, n: int, level: int = 0, graded: bool = True, minimum: int = 2) -> np.ndarray:
+def layer_grid(scene, n: int, level: int = 0, graded: bool = True, minimum: int = 2,
+               origin: float = 1.0) -> np.ndarray:
     """Sorted nodes on [0, 1] with every interface a node (see module docstring)."""
     pts = [np.zeros(1)]
     for (a, c, Lp), m in zip(scene.layers, base_cells(scene, n, minimum)):
         cells = m * 2 ** level
         s = np.linspace(0.0, 1.0, cells + 1)
+        if a == 0.0 and origin != 1.0:
+            s = s ** origin
         w = c - a
         k = math.sqrt(Lp)
         beta = 0.0

@@ -20,12 +20,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["newton", "NewtonResult", "ConvergenceError", "complex_step_jacobian", "continuation",
+from .errors import ConvergenceError
+
+__all__ = ["newton", "NewtonResult", "ConvergenceError", "complex_step_jacobian", "ColouredJacobian", "continuation",
            "solve_nonlinear"]
-
-
-class ConvergenceError(RuntimeError):
-    """A solver did not converge; the message says what failed."""
 
 
 @dataclass
@@ -109,24 +107,45 @@ def _factor(A, it):
         raise ConvergenceError(f"Newton: singular Jacobian at iteration {it} ({exc})") from None
 
 
-def complex_step_jacobian(F, x, pattern, groups):
-    """Sparse Jacobian of F at x by complex-step differentiation with column colouring.
+class ColouredJacobian:
+    """Sparse Jacobians by complex-step differentiation with column colouring.
 
     ``pattern`` is a sparse matrix whose non-zeros cover those of the Jacobian;
-    ``groups`` lists column-index arrays whose columns never share a row. Exact
-    to rounding: there is no subtractive cancellation.
-    """
-    h = 1e-200
-    P = sp.csc_matrix(pattern)
-    rows, cols, vals = [], [], []
-    for g in groups:
-        xc = x.astype(complex)
-        xc[g] += 1j * h
-        d = F(xc).imag / h
-        sub = P[:, g].tocoo()
-        rows.append(sub.row); cols.append(np.asarray(g)[sub.col]); vals.append(d[sub.row])
-    n = x.size
-    return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    ``groups`` lists column-index arrays whose columns never share a row. Exact to
+    rounding (no subtractive cancellation); the colouring's index arrays are built
+    once, so each Jacobian costs ``len(groups)`` complex residuals and one CSC build."""
+
+    def __init__(self, pattern, groups):
+        P = sp.csc_matrix(pattern)
+        self.n = P.shape[1]
+        self.plan = []
+        rows, cols = [], []
+        for g in groups:
+            g = np.asarray(g)
+            sub = P[:, g].tocoo()
+            self.plan.append((g, sub.row))
+            rows.append(sub.row)
+            cols.append(g[sub.col])
+        r, c = np.concatenate(rows), np.concatenate(cols)
+        order = np.lexsort((r, c))                          # CSC order: by column, then row
+        self._order = order
+        self._indices = r[order].astype(np.int32)
+        self._indptr = np.searchsorted(c[order], np.arange(self.n + 1)).astype(np.int32)
+
+    def __call__(self, F, x):
+        h = 1e-200
+        vals = []
+        for g, rows in self.plan:
+            xc = x.astype(complex)
+            xc[g] += 1j * h
+            vals.append(F(xc).imag[rows] / h)
+        data = np.concatenate(vals)[self._order]
+        return sp.csc_matrix((data, self._indices, self._indptr), shape=(self.n, self.n))
+
+
+def complex_step_jacobian(F, x, pattern, groups):
+    """One sparse Jacobian of F at x (see :class:`ColouredJacobian`)."""
+    return ColouredJacobian(pattern, groups)(F, x)
 
 
 def continuation(solve_at, x_start, *, first=0.5, min_step=1.0 / 512, max_steps=200):

@@ -1,9 +1,24 @@
-"""Error norms and observed-order fits: the one place they live."""
+"""Error norms, the relative-error convention and observed-order fits: the one place they live.
+
+**The scale convention.** Every relative error or estimate in the suite is an
+absolute error divided by the quantity's *scale*:
+
+    scale(field) = max( max|field|, SCALE_FLOOR · max|p| ),   SCALE_FLOOR = 1e-4,
+
+the max taken over the domain (and the requested times, for dynamic fields). A
+scalar (a periphery maximum, the outflow, t_ss) is measured against the scale of
+the field it is taken from (the outflow −m̂p′(1) against max(|outflow|, the floor)).
+The floor keeps a field that is (nearly) identically zero, such as u when Γ̄ = 0,
+from being measured against its own rounding noise.
+"""
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["max_abs", "relative_max", "field_scale", "relative_fields", "weighted_l2", "fit_order", "pairwise_orders"]
+__all__ = ["max_abs", "relative_max", "field_scale", "scalar_scale", "relative_fields", "weighted_l2",
+           "fit_order", "pairwise_orders", "SCALE_FLOOR"]
+
+SCALE_FLOOR = 1e-4
 
 
 def max_abs(a, b=None) -> float:
@@ -18,14 +33,14 @@ def relative_max(num, ref) -> float:
     return err / scale if scale > 0 else err
 
 
-SCALE_FLOOR = 1e-4
-
-
 def field_scale(values, p_values) -> float:
-    """Scale for relative errors of a field: its max, floored at 1e-4 max|p|, so that a
-    field that is (nearly) identically zero, such as u when Γ̄ = 0, is measured against
-    the pressure scale instead of its own rounding noise."""
+    """The scale of a field (module docstring): max|values|, floored at 1e-4 max|p|."""
     return max(max_abs(values), SCALE_FLOOR * max_abs(p_values), 1e-300)
+
+
+def scalar_scale(value, p_values) -> float:
+    """The scale of a scalar with no field of its own (outflow, t_ss): |value|, floored likewise."""
+    return max(abs(float(value)), SCALE_FLOOR * max_abs(p_values), 1e-300)
 
 
 def relative_fields(a: dict, ref: dict, keys=("p", "u")) -> dict:
@@ -34,10 +49,12 @@ def relative_fields(a: dict, ref: dict, keys=("p", "u")) -> dict:
 
 
 def weighted_l2(R, v, w=None) -> float:
-    """(∫₀¹ R² v² dR)^{1/2} by the trapezoidal rule on the (dense, sorted) points R."""
+    """(∫₀¹ w R² v² dR)^{1/2} by the trapezoidal rule on the (dense, sorted) points R
+    (w: an optional extra weight, an array on R or a scalar; default 1)."""
     R = np.asarray(R, dtype=float)
     v = np.asarray(v, dtype=float)
-    return float(np.sqrt(np.trapezoid(R * R * v * v, R)))
+    w = 1.0 if w is None else np.asarray(w, dtype=float)
+    return float(np.sqrt(np.trapezoid(w * R * R * v * v, R)))
 
 
 def fit_order(h, err) -> float:

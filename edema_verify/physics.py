@@ -131,27 +131,36 @@ def derived(R, u, du, p, lam, mu, kinematics):
             "compressive_stress_r": p - srr, "compressive_stress_t": p - stt}
 
 
-def periphery_maxima(fields_at, R_lo: float, R_hi: float = 1.0, samples: int = 1001) -> dict:
-    """Fig 4 maxima over the periphery R_lo < R ≤ R_hi.
+def periphery_maxima(fields_at, R_lo: float, R_hi: float = 1.0, samples: int = 2001, zooms: int = 4,
+                     points: int = 41) -> dict:
+    """Fig 4 maxima over the periphery R_lo < R ≤ R_hi (the value at R_lo is the limit from the right).
 
-    ``fields_at(R)`` returns the :func:`derived` dict. Maxima are located on a
-    sample grid and polished with a bounded scalar search when interior.
+    ``fields_at(R)`` returns the :func:`derived` dict. Each maximum is located on a
+    sample grid and, when interior, polished by ``zooms`` rounds of a finer grid
+    around the best point (all four maxima share one evaluation per round): the
+    bracket shrinks ×20 per round, so the located maximum is exact to rounding.
     """
-    from scipy.optimize import minimize_scalar
-
+    keys = (("compressive_stress_r", "max_compressive_stress_r"), ("compressive_stress_t", "max_compressive_stress_t"),
+            ("stretch_r", "max_stretch_r"), ("stretch_t", "max_stretch_t"))
     Rs = np.linspace(R_lo, R_hi, samples)
     base = fields_at(Rs)
-    out = {}
-    for key, name in (("compressive_stress_r", "max_compressive_stress_r"),
-                      ("compressive_stress_t", "max_compressive_stress_t"),
-                      ("stretch_r", "max_stretch_r"), ("stretch_t", "max_stretch_t")):
+    best, brackets = {}, {}
+    for key, name in keys:
         v = np.asarray(base[key])
         k = int(np.argmax(v))
-        best = float(v[k])
+        best[name] = float(v[k])
         if 0 < k < samples - 1:
-            res = minimize_scalar(lambda r: -float(fields_at(np.array([r]))[key][0]),
-                                  bounds=(Rs[k - 1], Rs[k + 1]), method="bounded",
-                                  options={"xatol": 1e-13})
-            best = max(best, -float(res.fun))
-        out[name] = best
-    return out
+            brackets[name] = (key, Rs[k - 1], Rs[k + 1])
+    for _ in range(zooms if brackets else 0):
+        grids = {name: np.linspace(lo, hi, points) for name, (key, lo, hi) in brackets.items()}
+        allx = np.concatenate(list(grids.values()))
+        F = fields_at(allx)
+        off = 0
+        for name, x in grids.items():
+            key = brackets[name][0]
+            f = np.asarray(F[key])[off:off + points]
+            off += points
+            j = int(np.argmax(f))
+            best[name] = max(best[name], float(f[j]))
+            brackets[name] = (key, x[max(j - 1, 0)], x[min(j + 1, points - 1)])
+    return best

@@ -23,12 +23,10 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from .errors import ValidationError
+
 __all__ = ["Scene", "Forcing", "ValidationError", "named_scene", "SCENES",
            "from_dimensional", "Scales", "apply_settings"]
-
-
-class ValidationError(ValueError):
-    """Bad input: the message names the parameter and its allowed range."""
 
 
 @dataclass(frozen=True)
@@ -204,10 +202,24 @@ SCENES = {
                  Y=1.0, gamma=math.inf, lam=0.5, mu=0.25, t_end=5.0),
 }
 
-_KEYS = ("Lp_damaged", "Lp_healthy", "R_damage", "Lp", "Y", "gamma", "lam", "mu", "kinematics", "t_end")
+_KEYS = ("Lp_damaged", "Lp_healthy", "R_damage", "Lp", "Y", "gamma", "lam", "mu", "kinematics", "regime", "t_end")
+#: --set key -> (test, allowed range), checked on the value as the user typed it
+_RANGES = {
+    "Lp_damaged": (lambda v: 0.0 <= v < math.inf, "a finite number >= 0 (capillary permeability Lp̄ of the damaged core)"),
+    "Lp_healthy": (lambda v: 0.0 <= v < math.inf, "a finite number >= 0 (Lp̄ outside the damage)"),
+    "Lp": (lambda v: 0.0 <= v < math.inf, "a finite number >= 0 (constant Lp̄)"),
+    "R_damage": (lambda v: 0.0 < v < 1.0, "a number in (0, 1) (damage radius over tissue radius)"),
+    "Y": (lambda v: math.isfinite(v), "a finite number (driving pressure Ȳ)"),
+    "gamma": (lambda v: v >= 0.0, "a number in [0, inf] (boundary permeability Γ̄; 'inf' allowed)"),
+    "lam": (lambda v: math.isfinite(v), "a finite number (λ̄, with λ̄ + 2μ̄/3 > 0)"),
+    "mu": (lambda v: 0.0 < v < math.inf, "a finite number > 0 (shear modulus μ̄)"),
+    "t_end": (lambda v: 0.0 < v < math.inf, "a finite number > 0 (end time, dynamic scenes)"),
+}
 
 
 def _parse_number(key, text):
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        return float(text)
     t = str(text).strip().lower()
     if t in ("inf", "+inf", "infinity"):
         return math.inf
@@ -217,27 +229,42 @@ def _parse_number(key, text):
         raise ValidationError(f"{key} must be a number, got {text!r}") from None
 
 
+def check_setting(key, val):
+    """The value of one ``--set`` key, checked against that key's allowed range."""
+    if key not in _KEYS:
+        raise ValidationError(f"unknown --set key {key!r}; allowed: {', '.join(_KEYS)}")
+    if key in ("kinematics", "regime"):
+        v = str(val).strip()
+        allowed = ("finite", "small") if key == "kinematics" else ("steady", "dynamic")
+        if v not in allowed:
+            raise ValidationError(f"{key} must be {' or '.join(allowed)}, got {val!r}")
+        return v
+    v = _parse_number(key, val)
+    ok, what = _RANGES[key]
+    if math.isnan(v) or not ok(v):
+        raise ValidationError(f"{key} must be {what}, got {val!r}")
+    return v
+
+
 def apply_settings(base: dict, settings: dict) -> dict:
-    """Apply INTERFACE.md ``--set KEY=VALUE`` settings to scene keyword arguments."""
+    """Apply INTERFACE.md ``--set KEY=VALUE`` settings to scene keyword arguments
+    (each value is checked under the key the user typed)."""
     kw = dict(base)
     for key, val in settings.items():
-        if key not in _KEYS:
-            raise ValidationError(f"unknown --set key {key!r}; allowed: {', '.join(_KEYS)}")
-        if key == "kinematics":
-            kw["kinematics"] = str(val)
-            continue
-        v = _parse_number(key, val)
-        if key == "Lp":
+        v = check_setting(key, val)
+        if key in ("kinematics", "regime"):
+            kw[key] = v
+        elif key == "Lp":
             kw["edges"], kw["Lp"] = (), (v,)
         elif key in ("Lp_damaged", "Lp_healthy"):
-            if len(kw["Lp"]) != 2:
+            if len(kw["Lp"]) < 2:
                 kw["edges"], kw["Lp"] = (0.2,), (kw["Lp"][0], kw["Lp"][0])
             Lp = list(kw["Lp"])
-            Lp[0 if key == "Lp_damaged" else 1] = v
+            Lp[0 if key == "Lp_damaged" else -1] = v
             kw["Lp"] = tuple(Lp)
         elif key == "R_damage":
             if len(kw["Lp"]) != 2:
-                kw["Lp"] = (kw["Lp"][0], kw["Lp"][0])
+                kw["Lp"] = (kw["Lp"][0], kw["Lp"][-1])
             kw["edges"] = (v,)
         else:
             kw[key] = v

@@ -9,7 +9,7 @@ import numpy as np
 
 from . import physics
 
-__all__ = ["Solution", "DynamicSolution", "LayerSpline", "layer_index"]
+__all__ = ["Solution", "DynamicSolution", "LayerSpline", "layer_index", "extrapolated"]
 
 
 def layer_index(scene, R):
@@ -59,11 +59,24 @@ class LayerSpline:
 
 @dataclass
 class Solution:
-    """A verified steady solution.
+    """A verified steady solution (only a converged solve ever returns one).
 
-    ``R``, ``u``, ``p`` are the backend's own nodal values; :meth:`eval` is its
-    own continuous representation (u, u′, p, p′); :meth:`fields` adds every
-    derived quantity through :mod:`edema_verify.physics`.
+    Attributes
+    ----------
+    scene, backend : the problem solved and the backend's name.
+    R, u, p : the backend's own nodes and nodal values (sorted in R).
+    interpolant : callable R -> {"u", "du", "p", "dp"}, the backend's own continuous
+        representation; :meth:`eval` calls it, :meth:`fields` adds every derived
+        quantity through :mod:`edema_verify.physics`.
+    iterations : nonlinear iterations (Newton steps, or solve_bvp's iterations).
+    backward_error : the final residual measure (Newton's normwise backward error, or
+        solve_bvp's largest RMS collocation residual).
+    resolution : the resolution actually used (nodes, elements, levels, ...).
+    setup_time, solve_time : seconds (``time.perf_counter``), their sum ``wall_time``.
+    error_estimate : None for a fixed-resolution solve; after ``--tol`` one relative
+        estimate per reported quantity (:mod:`edema_verify.quantities`), ``relative``
+        their max, and ``method``.
+    diagnostics : backend-specific counters and notes.
     """
     scene: object
     backend: str
@@ -71,19 +84,17 @@ class Solution:
     u: np.ndarray
     p: np.ndarray
     interpolant: Callable
-    converged: bool = True
     message: str = "converged"
     iterations: int = 0
-    residual: float = float("nan")
+    backward_error: float = float("nan")
     resolution: dict = field(default_factory=dict)
     setup_time: float = 0.0
     solve_time: float = 0.0
     error_estimate: Optional[dict] = None
     diagnostics: dict = field(default_factory=dict)
 
-    @property
-    def success(self) -> bool:
-        return self.converged
+    success = True            #: a Solution exists only for a verified, converged solve
+    converged = True
 
     @property
     def wall_time(self) -> float:
@@ -99,6 +110,19 @@ class Solution:
         s = self.scene
         return physics.derived(R, e["u"], e["du"], e["p"], s.lam, s.mu, s.kinematics)
 
+    def outflow(self) -> float:
+        """The Lagrangian outflow through R = 1, −m̂ p′(1). For Γ̄ ≤ 1 it is evaluated as
+        ĉ Γ̄ (p(1) − p_outer), which the boundary condition makes equal to it, so that a small
+        Γ̄ does not measure the rounding of a derivative (ĉ Γ̄ δp(1) ≤ δp(1)); for Γ̄ > 1
+        from p′(1), as Γ̄ δp(1) would amplify the rounding of p(1) ≈ outflow/Γ̄."""
+        s = self.scene
+        e = self.eval(np.array([1.0]))
+        er, et = physics.strains(np.array([1.0]), e["u"], e["du"])
+        m, _, c = physics.fluid_coefficients(er, et, s.kinematics)
+        if s.gamma > 1.0:
+            return float(-(m[0] * e["dp"][0]))
+        return float(c[0] * s.gamma * (e["p"][0] - s.f.p_outer))
+
     def balance(self) -> dict:
         """Global fluid balance: the capillary inflow ∫ (Ĵ Lp (Y − p) + q) R² dR against the
         outflow at R = 1, −m̂ p′ (the Lagrangian flux; = ĉ Γ (p − p_outer) by the boundary
@@ -111,16 +135,15 @@ class Solution:
         a, b = nodes[:-1, None], nodes[1:, None]
         Rq = (a + (b - a) * (x + 1) / 2).ravel()
         wq = ((b - a) / 2 * w).ravel()
-        Rall = np.append(Rq, 1.0)                  # the quadrature points, then R = 1
-        e = self.eval(Rall)
-        er, et = physics.strains(Rall, e["u"], e["du"])
-        m, Jall, _ = physics.fluid_coefficients(er, et, s.kinematics)
-        J, p = Jall[:-1], e["p"][:-1]
+        e = self.eval(Rq)
+        er, et = physics.strains(Rq, e["u"], e["du"])
+        _, J, _ = physics.fluid_coefficients(er, et, s.kinematics)
+        p = e["p"]
         Lp = s.lp_at(Rq)
         src = J * Lp * (s.Y - p) + (s.f.q(Rq, Lp) if s.forced else 0.0)
         inflow = float(np.sum(wq * Rq ** 2 * src))
         scale = float(np.sum(wq * Rq ** 2 * np.abs(J * Lp * s.Y))) + abs(inflow)
-        outflow = float(-(m[-1] * e["dp"][-1]))
+        outflow = self.outflow()
         scale = max(scale, 1e3 * np.finfo(float).tiny)     # subnormal loads: nothing to compare
         return {"inflow": inflow, "outflow": outflow, "mismatch": abs(inflow - outflow) / scale}
 
@@ -130,15 +153,35 @@ class Solution:
         return physics.periphery_maxima(self.fields, lo, 1.0)
 
 
+def extrapolated(fine: Solution, coarse: Solution, order: float, **changes) -> Solution:
+    """Richardson extrapolation of two nested solutions of order ``order``:
+    fine + (fine − coarse)/(2^order − 1), applied to u, u′, p, p′ at every point (every
+    derived quantity then follows from the extrapolated primaries)."""
+    c = 1.0 / (2.0 ** order - 1.0)
+
+    def interp(R):
+        a, b = fine.eval(R), coarse.eval(R)
+        return {k: a[k] + c * (a[k] - b[k]) for k in a}
+    e = interp(np.asarray(fine.R, dtype=float))
+    kw = dict(scene=fine.scene, backend=fine.backend, R=fine.R, u=e["u"], p=e["p"], interpolant=interp,
+              message=fine.message + "; Richardson-extrapolated", iterations=fine.iterations,
+              backward_error=max(fine.backward_error, coarse.backward_error),
+              resolution={**fine.resolution, "extrapolated_from": [coarse.resolution.get("n"), fine.resolution.get("n")]},
+              diagnostics=dict(fine.diagnostics))
+    kw.update(changes)
+    return Solution(**kw)
+
+
 @dataclass
 class DynamicSolution:
     """A verified method-of-lines solution of a dynamic scene.
 
     ``system`` is the backend's semi-discrete system: it owns the state layout and
     provides ``r`` (its nodes), ``fields_at(P, R)`` (u, du, p, dp, e at R for
-    states P of shape (nt, N)) and ``steady()``; ``ode`` is the integrator's
+    states P of shape (nt, n_states)) and ``steady()``; ``ode`` is the integrator's
     result with dense output. ``eval(R, t)`` and ``fields(R, t)`` return arrays
-    of shape (len(t), len(R))."""
+    of shape (len(t), len(R)). ``steps`` counts BDF steps, ``constraint_drift`` is the
+    largest violation of the hidden constraint over the accepted steps."""
     scene: object
     backend: str
     system: object
@@ -148,16 +191,18 @@ class DynamicSolution:
     setup_time: float = 0.0
     solve_time: float = 0.0
     diagnostics: dict = field(default_factory=dict)
-    converged: bool = True
     message: str = "BDF converged"
     error_estimate: Optional[dict] = None
 
+    success = True
+    converged = True
+
     @property
-    def iterations(self):
+    def steps(self) -> int:
         return self.diagnostics.get("steps", 0)
 
     @property
-    def residual(self):
+    def constraint_drift(self) -> float:
         return self.diagnostics.get("constraint_drift", float("nan"))
 
     @property
@@ -171,13 +216,13 @@ class DynamicSolution:
     def default_times(self):
         return np.linspace(0.0, self.scene.t_end, 11)
 
-    def cells(self, t):
-        """The integrator's state at times t, shape (len(t), N)."""
+    def states(self, t):
+        """The integrator's pressure unknowns at times t, shape (len(t), n_states)."""
         return np.atleast_2d(self.ode.sol(np.atleast_1d(np.asarray(t, dtype=float)))).T
 
     def eval(self, R, t) -> dict:
         R = np.atleast_1d(np.asarray(R, dtype=float))
-        return self.system.fields_at(self.cells(t), R)
+        return self.system.fields_at(self.states(t), R)
 
     def fields(self, R, t) -> dict:
         R = np.atleast_1d(np.asarray(R, dtype=float))
@@ -190,8 +235,11 @@ class DynamicSolution:
         ev = self.eval(np.array([0.0]), t)
         return ev["p"][:, 0], ev["e"][:, 0]
 
-    def t_ss(self) -> float:
-        """First t with |p(0,t) − p∞(0)| = p∞(0)/e, by Brent's method on the dense output."""
+    def t_ss(self):
+        """First t with |p(0,t) − p∞(0)| = p∞(0)/e, by Brent's method on the dense output;
+        None when p(0, t) has not reached that band by t_end."""
+        if hasattr(self, "_t_ss"):
+            return self._t_ss
         from scipy.optimize import brentq
         pinf = float(self.system.fields_at(self.steady[None, :], np.array([0.0]))["p"][0, 0])
         h = lambda t: abs(float(self.centre(t)[0][0]) - pinf) - pinf / math.e
@@ -199,6 +247,7 @@ class DynamicSolution:
         vals = np.abs(self.centre(ts)[0] - pinf) - pinf / math.e      # one batched evaluation
         for a, b, va, vb in zip(ts, ts[1:], vals, vals[1:]):
             if va > 0 >= vb:
-                return float(brentq(h, a, b, xtol=1e-14, rtol=1e-12))
-        from .newton import ConvergenceError
-        raise ConvergenceError(f"t_ss: p(0, t) does not reach the 1/e band of its steady value by t_end = {ts[-1]}")
+                self._t_ss = float(brentq(h, a, b, xtol=1e-14, rtol=1e-12))
+                return self._t_ss
+        self._t_ss = None
+        return None

@@ -2,12 +2,16 @@
 
 Each case is solved by every backend at ``tol``. The outcome is ``verified``
 (the backend's own checks passed), ``failed loudly`` (ConvergenceError) or
-``unsupported``. Verified answers are compared with the best independent
-answer: the exact solution in small strain; in finite strain the first of
-spectral (tol 1e-10), fem, fd (tol 1e-8) that is not the backend itself and
-converges. A verified answer with no reference is counted as unchecked. A verified answer
-whose error exceeds ``max(10 tol, 3 × its own estimate) + the reference's
-uncertainty`` is a **silent wrong answer** — a bug, counted separately.
+``unsupported``. Verified answers are compared, in **every reported quantity**
+(:mod:`edema_verify.quantities`: the eight ``at`` fields over a dense probe, the four
+periphery maxima and the outflow), with the best independent answer: the exact
+solution in small strain; in finite strain the first of spectral (tol 1e-10), fem,
+fd (tol 1e-8) that is not the backend itself and converges. A verified answer with
+no reference is counted as unchecked. A verified answer whose error in any quantity
+exceeds ``max(10 tol, 3 × its own estimate of that quantity) + the reference's
+uncertainty`` is a **silent wrong answer** — a bug, counted separately. Where the
+true error stands clear of the reference's uncertainty (×100) and of rounding, the
+effectivity (estimate ÷ true error) is recorded per quantity.
 """
 from __future__ import annotations
 
@@ -46,30 +50,35 @@ def _scene(case):
 
 
 def _probe(scene):
-    """Uniform points plus dense clusters at the damage front and at R = 1 (where boundary layers live)."""
-    rd = scene.edges[0]
-    w = min(rd, 1 - rd) * 0.5
-    return np.unique(np.concatenate([PROBE, rd + np.linspace(-w, w, 2001), np.linspace(0.98, 1.0, 2001)]))
+    """Uniform points plus dense clusters at every interface and at R = 1 (where boundary layers live)."""
+    pts = [PROBE, np.linspace(0.98, 1.0, 2001)]
+    for rd in scene.edges:
+        w = min(rd, 1 - rd) * 0.5
+        pts.append(rd + np.linspace(-w, w, 2001))
+    return np.unique(np.concatenate(pts))
 
 
 #: independent answers tried in order (backend, tol, uncertainty factor on its own estimate)
 REFERENCES = (("spectral", 1e-10, 1.0), ("fem", 1e-8, 3.0), ("fd", 1e-8, 3.0))
+EFFECTIVITY_FLOOR = 1e-12       # true errors below this are rounding: no effectivity
 
 
 def _references(sc, P):
     """Lazily built best independent answers on the probe P: ``ref(backend)`` returns
-    (evaluation, uncertainty, source) from the first of :data:`REFERENCES` that is not
-    ``backend`` itself and converges (the exact solution in small strain); each is
-    computed at most once per case. Raises ConvergenceError when none converges."""
+    (quantities, uncertainty per quantity, source) from the first of :data:`REFERENCES`
+    that is not ``backend`` itself and converges (the exact solution in small strain);
+    each is computed at most once per case. Raises ConvergenceError when none converges."""
     from .api import solve
-    from .newton import ConvergenceError
+    from .errors import ConvergenceError
+    from .quantities import steady_quantities
     cache = {}
 
     def ref(backend):
         if sc.kinematics == "small":
             if "exact" not in cache:
-                from .exact import ExactSmallStrain
-                cache["exact"] = (ExactSmallStrain(sc).eval(P), 1e-12, "exact")
+                from .exact import exact_solution
+                q = steady_quantities(exact_solution(sc), P)
+                cache["exact"] = (q, {k: 1e-12 for k in q.scales}, "exact")
             return cache["exact"]
         errors = []
         for name, tol, factor in REFERENCES:
@@ -78,7 +87,9 @@ def _references(sc, P):
             if name not in cache:
                 try:
                     s = solve(sc, name, tol=tol)
-                    cache[name] = (s.eval(P), factor * s.error_estimate["relative"], f"{name} tol {tol:g}")
+                    est = s.error_estimate
+                    cache[name] = (steady_quantities(s, P), {k: factor * v for k, v in est.items()
+                                                              if isinstance(v, float)}, f"{name} tol {tol:g}")
                 except ConvergenceError as exc:
                     cache[name] = exc
             if not isinstance(cache[name], Exception):
@@ -92,14 +103,14 @@ def _outcome(sc, backend, tol, budget):
     """(row fields, solution or None) for one backend; solver failures are outcomes."""
     import warnings
     from .api import get_backend
-    from .backends.base import Unsupported
-    from .newton import ConvergenceError
-    opts = {"time_budget": budget} if backend == "collocation" else {}
+    from .errors import ConvergenceError, Unsupported
+    be = get_backend(backend)
+    opts = {"time_budget": budget} if "time_budget" in be.options else {}
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            s = get_backend(backend).solve(sc, tol=tol, **opts)
+            s = be.solve(sc, tol=tol, **opts)
     except Unsupported as exc:
         return {"outcome": "unsupported", "message": str(exc)}, None
     except ConvergenceError as exc:
@@ -108,9 +119,22 @@ def _outcome(sc, backend, tol, budget):
             "estimate": float(s.error_estimate["relative"])}, s
 
 
+def judge(sol, ref_q, unc, tol, P):
+    """Per-quantity verdict of a verified answer against a reference: (error, allowed, wrong,
+    worst quantity, effectivities)."""
+    from .quantities import relative_differences, steady_quantities
+    err = relative_differences(steady_quantities(sol, P), ref_q)
+    est = sol.error_estimate
+    allowed = {k: max(10 * tol, 3 * est.get(k, est["relative"])) + unc.get(k, 0.0) for k in err}
+    bad = [k for k in err if err[k] > allowed[k]]
+    eff = {k: est[k] / err[k] for k in err if k in est and err[k] > max(100 * unc.get(k, 0.0), EFFECTIVITY_FLOOR)}
+    worst = max(err, key=err.get)
+    return err, allowed, bad, worst, eff
+
+
 def stress_case(case, backends, tol=TOL, budget=5.0):
     """Every backend on one case (the references are built once and shared)."""
-    from .newton import ConvergenceError
+    from .errors import ConvergenceError
     sc = _scene(case)
     P = _probe(sc)
     ref = _references(sc, P)
@@ -125,26 +149,38 @@ def stress_case(case, backends, tol=TOL, budget=5.0):
             except ConvergenceError as exc:
                 row.update(error=None, reference=f"none ({str(exc)[:80]})", wrong=False)
             else:
-                err = max(relative_fields(s.eval(P), r).values())
-                allowed = max(10 * tol, 3 * row["estimate"]) + unc
-                row.update(error=err, reference=src, allowed=allowed, wrong=bool(err > allowed))
+                err, allowed, bad, worst, eff = judge(s, r, unc, tol, P)
+                row.update(error=err[worst], worst_quantity=worst, reference=src, allowed=allowed[worst],
+                           wrong=bool(bad), wrong_quantities=bad,
+                           effectivity_min=min(eff.values()) if eff else None,
+                           effectivity_median=float(np.median(list(eff.values()))) if eff else None,
+                           effectivity_max=max(eff.values()) if eff else None, effectivities=eff)
         rows.append(row)
     return rows
 
 
-def run_stress(executor=None, quick=False, backends=None):
+def run_stress(executor=None, quick=False, backends=None, tol=TOL, progress=False):
     """Rows for every (case, backend); the sweep runs a case per task through ``executor.map``."""
+    import sys
     from .api import backend_names
     backends = list(backends or backend_names())
     cases = stress_cases(quick)
     mapper = map if executor is None else executor.map
-    return [row for rows in mapper(stress_case, cases, [backends] * len(cases)) for row in rows]
+    out, t0 = [], time.perf_counter()
+    for i, rows in enumerate(mapper(stress_case, cases, [backends] * len(cases), [tol] * len(cases))):
+        out += rows
+        if progress and (i + 1) % 10 == 0:
+            left = (time.perf_counter() - t0) / (i + 1) * (len(cases) - i - 1)
+            print(f"[stress {time.perf_counter() - t0:6.1f} s] {i + 1}/{len(cases)} cases, about {left:.0f} s left",
+                  file=sys.stderr, flush=True)
+    return out
 
 
 def summarise(rows):
     """Per backend: verified / failed loudly / unsupported / silent wrong / unchecked (verified,
-    but no independent reference converged) counts, worst error."""
+    but no independent reference converged) counts, worst error, effectivity range."""
     out = {}
+    effs = {}
     for r in rows:
         d = out.setdefault(r["backend"], {"verified": 0, "failed loudly": 0, "unsupported": 0,
                                           "silent wrong": 0, "unchecked": 0, "worst_error": 0.0, "time_s": 0.0})
@@ -155,24 +191,36 @@ def summarise(rows):
             d["silent wrong"] += 1
         if r.get("error") is not None:
             d["worst_error"] = max(d["worst_error"], r["error"])
+        effs.setdefault(r["backend"], []).extend((r.get("effectivities") or {}).values())
         d["time_s"] += r.get("time_s", 0.0)
+    for b, d in out.items():
+        e = np.array(effs.get(b, []))
+        d["effectivity"] = ({"min": float(e.min()), "median": float(np.median(e)), "max": float(e.max()),
+                             "below_1": int(np.sum(e < 1.0)), "above_10": int(np.sum(e > 10.0)), "n": int(e.size)}
+                            if e.size else None)
     return out
 
 
 def stress_markdown(rows, summary):
     """The sweep's summary and full table (also used by the report)."""
-    L = ["| backend | verified | failed loudly | unsupported | silent wrong | unchecked | worst error | total time [s] |",
-         "|---|---|---|---|---|---|---|---|"]
+    L = ["| backend | verified | failed loudly | unsupported | silent wrong | unchecked | worst error | "
+         "effectivity min / median / max (n; < 1; > 10) | total time [s] |",
+         "|---|---|---|---|---|---|---|---|---|"]
     for b, d in summary.items():
+        e = d.get("effectivity")
+        es = "—" if not e else (f"{e['min']:.2g} / {e['median']:.2g} / {e['max']:.2g} "
+                                f"({e['n']}; {e['below_1']}; {e['above_10']})")
         L.append(f"| {b} | {d['verified']} | {d['failed loudly']} | {d['unsupported']} | {d['silent wrong']} | "
-                 f"{d['unchecked']} | "
-                 f"{d['worst_error']:.1e} | {d['time_s']:.1f} |")
-    L += ["", "| kinematics | Lp̄ damaged | Lp̄ healthy | Γ̄ | Ȳ | R_d | backend | outcome | error | estimate | iterations | time [s] |",
+                 f"{d['unchecked']} | {d['worst_error']:.1e} | {es} | {d['time_s']:.1f} |")
+    L += ["", "| kinematics | Lp̄ damaged | Lp̄ healthy | Γ̄ | Ȳ | R_d | backend | outcome | error (worst quantity) | "
+          "estimate | effectivity min / median | time [s] |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     f = lambda v, fmt=".1e": "—" if v is None else format(v, fmt)
     for r in rows:
-        out = r["outcome"] + (" **WRONG**" if r.get("wrong") else "")
-        L.append(f"| {r['kinematics']} | {r['Lp_damaged']:g} | {r['Lp_healthy']:g} | {r['gamma']} | {r['Y']:g} | {r['R_damage']:g} | "
-                 f"{r['backend']} | {out} | {f(r.get('error'))} | {f(r.get('estimate'))} | "
-                 f"{r.get('iterations', '—')} | {f(r.get('time_s'), '.3f')} |")
+        out = r["outcome"] + (f" **WRONG** ({', '.join(r.get('wrong_quantities', []))})" if r.get("wrong") else "")
+        errs = f"{f(r.get('error'))} ({r['worst_quantity']})" if r.get("worst_quantity") else f(r.get("error"))
+        L.append(f"| {r['kinematics']} | {r['Lp_damaged']:g} | {r['Lp_healthy']:g} | {r['gamma']} | {r['Y']:g} | "
+                 f"{r['R_damage']:g} | {r['backend']} | {out} | {errs} | {f(r.get('estimate'))} | "
+                 f"{f(r.get('effectivity_min'), '.2g')} / {f(r.get('effectivity_median'), '.2g')} | "
+                 f"{f(r.get('time_s'), '.3f')} |")
     return "\n".join(L) + "\n"

@@ -24,21 +24,20 @@ import numpy as np
 
 from .norms import field_scale, fit_order, pairwise_orders, weighted_l2
 
-__all__ = ["Study", "convergence_study", "SEQUENCES", "select_asymptotic", "resolutions", "exponential_rate",
-           "supported_pairs", "time_convergence_study", "TimeStudy"]
+__all__ = ["Study", "convergence_study", "select_asymptotic", "resolutions", "exponential_rate",
+           "supported_pairs", "time_convergence_study", "TimeStudy", "convergence_markdown"]
 
 PROBE = np.linspace(0.0, 1.0, 20001)
 
-#: refinement sequences (n, levels) per backend: base n refined 2^level times
-SEQUENCES = {"fd": (20, range(0, 6)), "fem-p1": (20, range(0, 6)), "fem": (10, range(0, 5)),
-             "collocation": (4, range(0, 5)), "spectral": ((4, 6, 8, 10, 12, 14, 16, 20, 24), None)}
-
-
-def resolutions(backend_name, n0=None, levels=None):
-    """[(n, level)]: a base n refined 2^level times, or an explicit list of n (levels None)."""
-    base, lev = SEQUENCES.get(backend_name, (20, range(0, 5)))
-    if lev is None and levels is None:
-        return [(int(n), 0) for n in base]
+def resolutions(backend, n0=None, levels=None, dynamic=False):
+    """[(n, level)] of a backend's convergence study: its declared ``refinement`` (a base n
+    refined 2^level times) or, for exponential methods, its explicit list of N."""
+    ref = backend.dynamic_refinement if dynamic else backend.refinement
+    if isinstance(ref, (list, tuple)) and not (len(ref) == 2 and isinstance(ref[1], range)):
+        if levels is None:
+            return [(int(n), 0) for n in ref]
+        ref = (ref[0], levels)
+    base, lev = ref
     base = n0 or base
     return [(base, L) for L in (levels if levels is not None else lev)]
 
@@ -98,7 +97,6 @@ def select_asymptotic(h, err, scale, tol=0.2):
 #: rtol is far below the spatial error so that only space is refined
 DYNAMIC_TIMES = np.array([0.25, 0.5, 1.0])
 DYNAMIC_RTOL = 1e-11
-DYNAMIC_SEQUENCES = {"fem": (5, range(0, 5))}          # default (10, levels 0..4)
 
 
 def _errors_into(errors, g, exact, norms):
@@ -130,9 +128,7 @@ def convergence_study(backend_name: str, case_name: str, *, n0=None, levels=None
     norms = [k for k in ("max", "L2", "H1") if k in declared["p"]] or ["max", "L2"]
     errors = {(f, nm): [] for f in ("p", "u") for nm in norms}
     h, times, prev = [], [], None
-    base0, lev0 = DYNAMIC_SEQUENCES.get(backend_name, (10, range(0, 5)))
-    seq = ([(n0 or base0, L) for L in (levels if levels is not None else lev0)]
-           if dynamic else resolutions(backend_name, n0, levels))
+    seq = resolutions(be, n0, levels, dynamic=dynamic)
     for base, L in seq:
         t0 = time.perf_counter()
         if dynamic:
@@ -158,17 +154,32 @@ def convergence_study(backend_name: str, case_name: str, *, n0=None, levels=None
     return st
 
 
-def supported_pairs():
-    """(backend, manufactured case) for every registered backend and every case it serves."""
+def supported_pairs(backends=None):
+    """(backend, manufactured case) for every given (default: registered) backend and every
+    case whose kinematics and regime it serves."""
     from .api import backend_names, get_backend
     from .manufactured import cases
     pairs = []
-    for b in backend_names():
+    for b in backends or backend_names():
         be = get_backend(b)
-        pairs += [(b, name) for name in cases.names()]
+        pairs += [(b, name) for name in cases.names()
+                  if (cases.case_kinematics(name), "steady") in be.serves]
         if ("small", "dynamic") in be.serves:
             pairs += [(b, name) for name in cases.dynamic_names()]
     return pairs
+
+
+def convergence_markdown(rows) -> str:
+    """The convergence table (Markdown) of :meth:`Study.table_rows` rows."""
+    lines = ["| backend | case | field | norm | expected | observed | points |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        obs = "—" if r["observed"] is None else f"{r['observed']:.3f}"
+        exp = r["expected"] if isinstance(r["expected"], str) or r["expected"] is None else f"{r['expected']:g}"
+        if r["expected"] == "exponential" and r["observed"] is not None:
+            obs += " decades/point"
+        lines.append(f"| {r['backend']} | {r['case']} | {r['field']} | {r['norm']} | {exp} | {obs} | "
+                     f"{r['points_used']} |")
+    return "\n".join(lines) + "\n"
 
 
 @dataclass

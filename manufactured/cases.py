@@ -77,6 +77,10 @@ def names():
     return list(SPECS)
 
 
+def case_kinematics(name: str) -> str:
+    return SPECS[name][0]
+
+
 # ---- dynamic small-strain cases -------------------------------------------------
 @dataclass(frozen=True)
 class DynamicCase:

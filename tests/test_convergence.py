@@ -1,11 +1,15 @@
-"""Observed orders on manufactured solutions for every registered backend × case.
+"""Observed orders on manufactured solutions for every built-in backend × case.
 
-Expected orders are read from each backend's ``orders`` (declared next to its
-code): fd 2 (max, L2); fem P1 2 (L2) / 1 (H1); fem P2 3 (max, L2) / 2 (H1);
-collocation 4 (max). Tolerance ±0.15, at least 4 asymptotic refinements.
-Dynamic cases read ``dynamic_orders`` (per field: u = r⁻² ∫ s² e ds is one
-order better than p in fem P2). Backends that declare exponential convergence (spectral) must gain at least a
-half a decade per added point, falling at every refinement, down to 1e-12.
+The expected orders are theory's, stated here (not read from the backends, so
+editing a backend cannot move its target; the conformance kit uses a plug-in's
+declared orders): fd 2 (max, L2); fem P1 2 (L2); fem P2 3 (max, L2); collocation 4
+(max). Tolerance ±0.15, at least 4 asymptotic refinements. "H1" is the error of
+the recovered derivative (superconvergent patch recovery, degree k + 1 fit): theory
+gives O(h^{k+1}) plus the fit's O(h^{k+2}), so the observed rate lies in
+[k + 1 − 0.15, k + 2] (P2 measures 3.1–3.2 at 640 elements, falling towards 3).
+Dynamic cases (u = r⁻² ∫ s² e ds is one order better than p in fem P2; the
+dynamic p′ is the element derivative, order k). Spectral must gain at least half a
+decade per added point, falling at every refinement, down to 1e-12.
 """
 import numpy as np
 import pytest
@@ -17,19 +21,34 @@ from edema_verify.studies import convergence_study, supported_pairs, time_conver
 pytestmark = [pytest.mark.convergence, pytest.mark.filterwarnings("ignore::UserWarning")]
 
 
-@pytest.mark.parametrize("backend,case", supported_pairs())
+STEADY = {"fd": {"max": 2.0, "L2": 2.0}, "fem": {"max": 3.0, "L2": 3.0, "H1": (3.0, 4.0)},
+          "fem-p1": {"L2": 2.0, "H1": (2.0, 3.0)}, "collocation": {"max": 4.0}}
+DYNAMIC = {"fd": {"p": {"max": 2.0, "L2": 2.0}, "u": {"max": 2.0, "L2": 2.0}},
+           "fem": {"p": {"max": 3.0, "L2": 3.0, "H1": 2.0}, "u": {"max": 4.0, "L2": 4.0, "H1": 3.0}},
+           "fem-p1": {"p": {"L2": 2.0, "H1": 1.0}, "u": {"L2": 2.0, "H1": 2.0}}}
+BUILTIN = ["fd", "collocation", "fem", "fem-p1", "spectral"]
+
+
+@pytest.mark.parametrize("backend,case", supported_pairs(BUILTIN))
 def test_observed_orders(backend, case):
+    from edema_verify.manufactured.cases import dynamic_names
     st = convergence_study(backend, case)
-    be = get_backend(backend)
-    if st.kind == "exponential":
+    if backend == "spectral":
         _check_exponential(st)
         return
+    theory = DYNAMIC[backend] if case in dynamic_names() else {f: STEADY[backend] for f in ("p", "u")}
+    checked = 0
     for (fld, norm), order in st.orders.items():
-        expected = st.expected_order(fld, norm)
+        expected = theory[fld].get(norm)
+        if expected is None:
+            continue
+        checked += 1
         assert order is not None and len(st.used[(fld, norm)]) >= 4, \
             f"{backend}/{case}: too few asymptotic points for {fld} {norm}: {st.errors[(fld, norm)]}"
-        assert abs(order - expected) <= 0.15, \
+        lo, hi = (expected[0] - 0.15, expected[1]) if isinstance(expected, tuple) else (expected - 0.15, expected + 0.15)
+        assert lo <= order <= hi, \
             f"{backend}/{case}: observed {fld} {norm} order {order:.3f}, expected {expected} (pairwise {st.pairwise[(fld, norm)]})"
+    assert checked >= 2
 
 
 def _check_exponential(st):

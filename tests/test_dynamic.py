@@ -45,7 +45,7 @@ def test_t_ss_backend_against_reference(Lp):
 
 def test_consistent_start_and_invariant():
     s = solve(named_scene("fig5", Lp=1.0), "fd", n=200)
-    P = s.cells(np.array([0.0]))[0]
+    P = s.states(np.array([0.0]))[0]
     assert np.ptp(P) <= 1e-12 * P[0] and P[0] > 0     # uniform p0 (to rounding), not the inconsistent 0
     assert s.diagnostics["constraint_drift"] < 1e-9
     ev = s.eval(np.array([1.0]), np.array([0.0, 1.0]))

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from edema_verify.api import solve
-from edema_verify.exact import ExactSmallStrain
+from edema_verify.exact import ExactSmallStrain, exact_solution
+from edema_verify.quantities import probe, relative_differences, steady_quantities
 from edema_verify.norms import fit_order, relative_max
 from edema_verify.newton import ConvergenceError
 from edema_verify.scene import named_scene
@@ -23,7 +24,7 @@ def test_fd_matches_exact_small_strain(G):
     sol = solve(sc, "fd", n=3200)
     ep, eu = rel_errors(sol, ExactSmallStrain(sc))
     assert ep < 1e-6 and eu < 1e-6, (ep, eu)
-    assert sol.converged and sol.residual < 1e-11
+    assert sol.backward_error < 1e-11
 
 
 @pytest.mark.convergence
@@ -51,17 +52,20 @@ def test_fd_finite_strain_self_convergence(G):
         assert np.all(np.abs(rates[-3:] - 2.0) <= 0.15), f"Γ={G}: pairwise self-convergence rates {rates}"
 
 
+def _true(sol, ref, P):
+    return relative_differences(steady_quantities(sol, P), steady_quantities(ref, P))
+
+
 @pytest.mark.parametrize("G", [0.0, 1.0, 1e8, math.inf])
 @pytest.mark.parametrize("Lp", [1e4, 1e6])
 def test_fd_tol_estimate_is_honest_on_stiff_small_strain(Lp, G):
+    """Every reported quantity within its certified estimate (effectivity ≥ 1) of the exact answer."""
     sc = named_scene("fig3", kinematics="small", Lp_damaged=Lp, gamma=G)
     sol = solve(sc, "fd", tol=1e-6)
-    e = ExactSmallStrain(sc).eval(np.linspace(0, 1, 4001))
-    got = sol.eval(np.linspace(0, 1, 4001))
+    true = _true(sol, exact_solution(sc), np.unique(np.concatenate([probe(sol), np.linspace(0, 1, 4001)])))
     est = sol.error_estimate
-    for k in ("p", "u"):
-        true = np.max(np.abs(got[k] - e[k]))
-        assert true <= 3.0 * est[k] + 1e-13 * np.max(np.abs(e["p"])), (k, true, est[k])
+    for k, v in true.items():
+        assert v <= est[k] + 1e-13, (k, v, est[k])
     assert est["relative"] <= 1e-6
 
 
@@ -69,12 +73,11 @@ def test_fd_tol_estimate_is_honest_on_stiff_small_strain(Lp, G):
 def test_fd_stiff_finite_strain_solves(Lp):
     sc = named_scene("fig3", Lp_damaged=Lp, Y=3.0)
     sol = solve(sc, "fd", tol=1e-5)
-    assert sol.converged and np.all(sol.fields(sol.R)["J"] > 0)
-    fine = solve(sc, "fd", n=sol.resolution["n"], level=sol.resolution["level"] + 2)
-    probe = np.linspace(0, 1, 2001)
-    for k in ("p", "u"):
-        true = np.max(np.abs(sol.eval(probe)[k] - fine.eval(probe)[k])) * 16 / 15
-        assert true <= 3.0 * sol.error_estimate[k] + 1e-14
+    assert np.all(sol.fields(sol.R)["J"] > 0)
+    ref = solve(sc, "spectral", tol=1e-9)
+    true = _true(sol, ref, probe(sol))
+    for k, v in true.items():
+        assert v <= sol.error_estimate[k] + ref.error_estimate[k], (k, v, sol.error_estimate[k])
 
 
 def test_unreachable_tolerance_fails_loudly():

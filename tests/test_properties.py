@@ -198,18 +198,18 @@ def test_dimensional_scaling_invariance(H, K, mu, nu, Yr, lp, g, rd, a, b, c):
 @settings(max_examples=FEW)
 @given(sc=scenes())
 def test_backends_agree_within_their_estimates(sc):
-    """fd, fem and collocation at tol 1e-6 against spectral at tol 1e-10 (an independent
-    method): every difference within 3× the backend's own estimate plus the reference's."""
-    ref = solve(sc, "spectral", tol=1e-10)
+    """fd, fem and collocation at tol 1e-6 against spectral at tol 1e-9 (an independent
+    method): every reported quantity within 3× the backend's own estimate of it plus the
+    reference's."""
+    from edema_verify.quantities import relative_differences, steady_quantities
+    ref = solve(sc, "spectral", tol=1e-9)      # (1e-10 is below spectral's rounding for u ≡ 0 at Γ̄ = 0)
     R = np.linspace(0, 1, 2001)
-    r = ref.eval(R)
-    from edema_verify.norms import field_scale
+    r = steady_quantities(ref, R)
     for backend in ("fd", "fem", "collocation"):
         sol = solved(sc, backend, 1e-6)
         if sol is None:
             continue
-        g = sol.eval(R)
-        for k in ("p", "u"):
-            scale = field_scale(r[k], r["p"])
-            allowed = 3 * sol.error_estimate["relative"] + ref.error_estimate["relative"] + 1e-10
-            assert np.max(np.abs(g[k] - r[k])) / scale <= allowed, (backend, k)
+        d = relative_differences(steady_quantities(sol, R), r)
+        for k, v in d.items():            # every reported quantity, against its own estimate
+            allowed = 3 * sol.error_estimate[k] + ref.error_estimate[k] + 1e-10
+            assert v <= allowed, (backend, k, v, sol.error_estimate[k])

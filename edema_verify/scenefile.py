@@ -1,0 +1,257 @@
+"""Scenes from TOML files and presets, and the SI units of their answers.
+
+A scene file (read with the standard library's ``tomllib``) holds optional
+top-level keys ``preset`` (``fig3``, ``fig5`` or ``table2``), ``name``,
+``kinematics`` (``finite`` | ``small``) and ``regime`` (``steady`` | ``dynamic``),
+and exactly one of two tables:
+
+* ``[si]``: ``H`` [m], ``K`` [m² Pa⁻¹ s⁻¹], ``mu_s``, ``lam_s``, ``Y`` [Pa],
+  ``Lp`` [Pa⁻¹ s⁻¹] (a number, or a list innermost layer first), ``R_damage`` [m]
+  (a number or a list, one per interface), ``Gamma`` [m Pa⁻¹ s⁻¹] (``"inf"``
+  allowed), ``t_end`` [s] (dynamic only); scaled by (3.1)–(3.4)
+  (:func:`~edema_verify.scene.from_dimensional`);
+* ``[dimensionless]``: the ``--set`` keys, plus ``Lp`` and ``R_damage`` as lists
+  for any number of layers.
+
+Keys missing from the table come from the preset (``table2`` is the paper's
+Table 2: H = 1 cm, K = 1e-12 m² Pa⁻¹ s⁻¹, μ_s = 216 Pa, λ_s = 505 Pa, Y = 1000 Pa,
+Lp = 1e-7 (damaged) / 1e-9 (healthy) Pa⁻¹ s⁻¹ inside / outside R_damage = 2 mm;
+Γ, unknown in the paper, set to K/H so that Γ̄ = 1; t_end = 3600 s). ``--set``
+applies on top, to the dimensionless scene. Every error names the file, the key
+and the expected unit.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .errors import ValidationError
+from .scene import SCENES, Scales, Scene, apply_settings, from_dimensional
+
+__all__ = ["SceneSpec", "resolve_scene", "load_scene_file", "PRESETS", "TABLE2", "Units", "SI_UNITS"]
+
+SI_UNITS = {"H": "m", "K": "m^2 Pa^-1 s^-1", "mu_s": "Pa", "lam_s": "Pa", "Y": "Pa", "Lp": "Pa^-1 s^-1",
+            "Gamma": "m Pa^-1 s^-1", "R_damage": "m", "t_end": "s"}
+TABLE2 = {"H": 0.01, "K": 1e-12, "mu_s": 216.0, "lam_s": 505.0, "Y": 1000.0, "Lp": [1e-7, 1e-9],
+          "R_damage": [0.002], "Gamma": 1e-10, "t_end": 3600.0}
+PRESETS = ("fig3", "fig5", "table2")
+_TOP = ("preset", "name", "kinematics", "regime", "si", "dimensionless")
+
+
+@dataclass
+class SceneSpec:
+    """A resolved scene: the dimensionless ``scene``, its SI ``scales`` (None when the scene
+    was given dimensionless), a ``label`` for records and the ``si`` inputs, if any."""
+    scene: Scene
+    scales: Optional[Scales]
+    label: str
+    si: Optional[dict] = None
+
+
+def _si_scene(si: dict, kinematics, regime, name, where):
+    vals = {}
+    for key, unit in SI_UNITS.items():
+        if key not in si:
+            continue
+        raw = si[key]
+        items = raw if isinstance(raw, list) else [raw]
+        out = []
+        for v in items:
+            if isinstance(v, str) and v.strip().lower() in ("inf", "infinity") and key == "Gamma":
+                out.append(math.inf)
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValidationError(f"{where}: [si] {key} must be a number in {unit}, got {v!r}")
+            out.append(float(v))
+        if any(math.isnan(v) for v in out):
+            raise ValidationError(f"{where}: [si] {key} must be a number in {unit}, got NaN")
+        if key in ("Lp", "R_damage"):
+            vals[key] = out
+        elif len(out) != 1:
+            raise ValidationError(f"{where}: [si] {key} must be a single number in {unit}, got a list")
+        else:
+            vals[key] = out[0]
+    missing = [k for k in ("H", "K", "mu_s", "lam_s", "Y", "Lp", "Gamma") if k not in vals]
+    if missing:
+        raise ValidationError(f"{where}: [si] needs {', '.join(f'{k} [{SI_UNITS[k]}]' for k in missing)}")
+    for key, test, what in (("H", lambda v: 0 < v < math.inf, "> 0"), ("K", lambda v: 0 < v < math.inf, "> 0"),
+                            ("mu_s", lambda v: 0 < v < math.inf, "> 0"), ("lam_s", math.isfinite, "finite"),
+                            ("Y", math.isfinite, "finite"), ("Gamma", lambda v: v >= 0, ">= 0 ('inf' allowed)"),
+                            ("t_end", lambda v: 0 < v < math.inf, "> 0")):
+        if key in vals and not test(vals[key]):
+            raise ValidationError(f"{where}: [si] {key} must be {what} in {SI_UNITS[key]}, got {vals[key]!r}")
+    for v in vals["Lp"]:
+        if not (0 <= v < math.inf):
+            raise ValidationError(f"{where}: [si] Lp must be >= 0 in {SI_UNITS['Lp']}, got {v!r}")
+    H = vals["H"]
+    for r in vals.get("R_damage", []):
+        if not (0 < r < H):
+            raise ValidationError(f"{where}: [si] R_damage must lie in (0, H = {H:g}) m, got {r!r}")
+    if len(vals["Lp"]) != len(vals.get("R_damage", [])) + 1:
+        raise ValidationError(f"{where}: [si] Lp needs one value per layer ({len(vals.get('R_damage', [])) + 1}, "
+                              f"innermost first), got {len(vals['Lp'])}")
+    t_end = vals.get("t_end") if regime == "dynamic" else None
+    try:
+        scene, scales = from_dimensional(H=H, K=vals["K"], mu_s=vals["mu_s"], lam_s=vals["lam_s"], Y=vals["Y"],
+                                         Lp=tuple(vals["Lp"]), Gamma=vals["Gamma"],
+                                         R_damage=tuple(vals.get("R_damage", ())), kinematics=kinematics,
+                                         regime=regime, t_end=t_end, name=name)
+    except ValidationError as exc:
+        raise ValidationError(f"{where}: [si] {exc}") from None
+    return scene, scales, vals
+
+
+def _dimensionless_scene(base: dict, table: dict, where):
+    kw = dict(base)
+    settings = {}
+    for key, v in table.items():
+        if key in ("Lp", "R_damage") and isinstance(v, list):
+            try:
+                vals = [float(x) for x in v]
+            except (TypeError, ValueError):
+                raise ValidationError(f"{where}: [dimensionless] {key} must be a list of numbers, got {v!r}") from None
+            if key == "Lp":
+                kw["Lp"] = tuple(vals)
+            else:
+                kw["edges"] = tuple(vals)
+            continue
+        settings[key] = v
+    if len(kw.get("Lp", ())) != len(kw.get("edges", ())) + 1:
+        raise ValidationError(f"{where}: [dimensionless] Lp needs one value per layer "
+                              f"({len(kw.get('edges', ())) + 1}, innermost first), got {len(kw.get('Lp', ()))}")
+    try:
+        kw = apply_settings(kw, settings)
+    except ValidationError as exc:
+        raise ValidationError(f"{where}: [dimensionless] {exc}") from None
+    return kw
+
+
+def load_scene_file(path, settings=None) -> SceneSpec:
+    """The scene of a TOML scene file (module docstring), ``--set`` settings applied on top."""
+    import tomllib
+    where = os.fspath(path)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ValidationError(f"--scene-file {where}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValidationError(f"--scene-file {where}: cannot read it ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValidationError(f"{where}: not valid TOML ({exc})") from None
+    bad = [k for k in data if k not in _TOP]
+    if bad:
+        raise ValidationError(f"{where}: unknown key {bad[0]!r}; allowed: {', '.join(_TOP)}")
+    if "si" in data and "dimensionless" in data:
+        raise ValidationError(f"{where}: give one of the tables [si] and [dimensionless], not both")
+    preset = data.get("preset")
+    if preset is not None and preset not in PRESETS:
+        raise ValidationError(f"{where}: preset must be one of {', '.join(PRESETS)}, got {preset!r}")
+    name = str(data.get("name", os.path.splitext(os.path.basename(where))[0]))
+    for key, allowed in (("kinematics", ("finite", "small")), ("regime", ("steady", "dynamic"))):
+        if key in data and data[key] not in allowed:
+            raise ValidationError(f"{where}: {key} must be {' or '.join(allowed)}, got {data[key]!r}")
+    for table in ("si", "dimensionless"):
+        if table in data and not isinstance(data[table], dict):
+            raise ValidationError(f"{where}: {table} must be a table ([{table}])")
+    if "si" in data or preset == "table2":
+        base = dict(TABLE2) if preset == "table2" else {}
+        si_in = data.get("si", {})
+        bad = [k for k in si_in if k not in SI_UNITS]
+        if bad:
+            raise ValidationError(f"{where}: [si] unknown key {bad[0]!r}; allowed: "
+                                  + ", ".join(f"{k} [{u}]" for k, u in SI_UNITS.items()))
+        base.update(si_in)
+        kin = data.get("kinematics", "finite")
+        regime = data.get("regime", "steady")
+        if regime == "dynamic" and "t_end" not in base:
+            raise ValidationError(f"{where}: a dynamic scene needs [si] t_end [s]")
+        scene, scales, si = _si_scene(base, kin, regime, name, where)
+        if settings:
+            try:
+                kw = apply_settings(_scene_kwargs(scene), settings)
+                scene = Scene(**kw)
+            except ValidationError as exc:
+                raise ValidationError(f"--set on {where}: {exc}") from None
+        return SceneSpec(scene, scales, name, si)
+    base = dict(SCENES[preset]) if preset in SCENES else dict(SCENES["fig3"])
+    base["name"] = name
+    for key in ("kinematics", "regime"):
+        if key in data:
+            base[key] = data[key]
+    kw = _dimensionless_scene(base, data.get("dimensionless", {}), where)
+    try:
+        kw = apply_settings(kw, settings or {})
+        return SceneSpec(Scene(**kw), None, name)
+    except ValidationError as exc:
+        raise ValidationError(f"{where}: {exc}") from None
+
+
+def _scene_kwargs(scene) -> dict:
+    return dict(name=scene.name, kinematics=scene.kinematics, regime=scene.regime, edges=scene.edges,
+                Lp=scene.Lp, Y=scene.Y, gamma=scene.gamma, lam=scene.lam, mu=scene.mu, t_end=scene.t_end)
+
+
+def resolve_scene(name=None, scene_file=None, settings=None) -> SceneSpec:
+    """The scene of ``--scene NAME`` (fig3, fig5, table2) or ``--scene-file FILE``, ``--set`` on top."""
+    if (name is None) == (scene_file is None):
+        raise ValidationError("give --scene NAME or --scene-file FILE (one of them)")
+    if scene_file is not None:
+        return load_scene_file(scene_file, settings)
+    if name == "table2":
+        scene, scales, si = _si_scene(dict(TABLE2), "finite", "steady", "table2", "preset table2")
+        if settings:
+            scene = Scene(**apply_settings(_scene_kwargs(scene), settings))
+        return SceneSpec(scene, scales, "table2", si)
+    if name not in SCENES:
+        raise ValidationError(f"scene must be one of {', '.join(PRESETS)}, got {name!r}")
+    return SceneSpec(Scene(**apply_settings(SCENES[name], settings or {})), None, name)
+
+
+#: the record's keys by physical dimension
+_LENGTH = ("R", "u", "f")
+_PRESSURE = ("p", "compressive_stress_r", "compressive_stress_t", "max_compressive_stress_r",
+             "max_compressive_stress_t")
+
+
+class Units:
+    """SI output (``--units si``): p and stresses in Pa, lengths in m, times in s; strains,
+    stretches and J are unitless; the outflow −K ∂p/∂R at R = H in m s⁻¹ (scale K P/H = H/T).
+    ``--at`` is then taken in m and ``--times`` in s."""
+
+    def __init__(self, scales: Scales):
+        self.scales = scales
+
+    def points(self, at_m):
+        return None if at_m is None else np.asarray(at_m, dtype=float) / self.scales.length
+
+    def times(self, t_s):
+        return None if t_s is None else np.asarray(t_s, dtype=float) / self.scales.time
+
+    def to_si(self, rec: dict) -> dict:
+        L, P, T = self.scales.length, self.scales.pressure, self.scales.time
+        out = dict(rec)
+        at = dict(rec["at"])
+        for k, v in at.items():
+            if k in _LENGTH:
+                at[k] = np.asarray(v) * L
+            elif k in _PRESSURE:
+                at[k] = np.asarray(v) * P
+        out["at"] = at
+        if "periphery" in rec:
+            out["periphery"] = {k: (v * P if k in _PRESSURE else v) for k, v in rec["periphery"].items()}
+        if "outflow" in rec:
+            out["outflow"] = rec["outflow"] * L / T
+        if "t" in rec:
+            out["t"] = np.asarray(rec["t"]) * T
+        if rec.get("t_ss") is not None:
+            out["t_ss"] = rec["t_ss"] * T
+        out["units"] = {"R": "m", "u": "m", "f": "m", "p": "Pa", "compressive_stress_r": "Pa",
+                        "compressive_stress_t": "Pa", "t": "s", "t_ss": "s", "outflow": "m s^-1",
+                        "J": "1", "strain_r": "1", "strain_t": "1", "max_stretch_r": "1", "max_stretch_t": "1"}
+        out["scales"] = {"length": L, "pressure": P, "time": T}
+        return out

@@ -1,0 +1,201 @@
+"""The CLI's study verbs (``report``, ``convergence``, ``compare``, ``stress``, ``backends``, ...).
+
+Each verb is a thin layer over a module of the library, imported when the verb runs.
+Work longer than a few seconds reports progress on stderr.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from .errors import ConvergenceError, Unsupported, ValidationError
+
+
+def _verb(sub, name, help, func, out=None, quick=False, backend=False):
+    v = sub.add_parser(name, help=help)
+    if backend:
+        v.add_argument("--backend", action="append", help="a backend name or package.module:Class (repeatable)")
+    if out is not None:
+        v.add_argument("--out", default=out)
+    if quick:
+        v.add_argument("--quick", action="store_true")
+    v.add_argument("--json", action="store_true")
+    v.set_defaults(func=func)
+    return v
+
+
+def register(sub):
+    from .cli import add_scene_arguments
+    r = _verb(sub, "report", "paper figures, comparisons, work-precision, claims verdicts", _report,
+              out="edema-report", quick=True, backend=True)
+    add_scene_arguments(r)
+    c = _verb(sub, "convergence", "observed orders on manufactured solutions", _convergence,
+              out="edema-convergence", backend=True)
+    c.add_argument("--case", "--scene", dest="case", action="append", help="manufactured case (default: all)")
+    s = _verb(sub, "stress", "stiff/extreme sweep: verified / failed loudly / silent wrong per backend", _stress,
+              out="edema-stress", quick=True, backend=True)
+    s.add_argument("--tol", type=float, default=None)
+    m = _verb(sub, "compare", "max differences between backends in every reported quantity", _compare, backend=True)
+    add_scene_arguments(m, default="fig3")
+    m.add_argument("--tol", type=float, default=1e-8)
+    _verb(sub, "backends", "every registered backend, what it serves and its declared orders", _backends)
+
+
+def _backends_arg(args):
+    from .api import backend_names, get_backend
+    names = args.backend or backend_names()
+    for b in names:
+        get_backend(b)
+    return names
+
+
+def _report(args):
+    from .cli import scene_from_args
+    from .jsonio import jsonable
+    from .report import build_report
+    spec = scene_from_args(args) if (args.scene or args.scene_file or args.set) else None
+    summary = build_report(args.out, quick=args.quick, spec=spec, backends=args.backend)
+    if args.json:
+        print(json.dumps(jsonable(summary)))
+    else:
+        print(f"report written to {summary['out']} in {summary['wall_time_s']:.1f} s: "
+              f"{len(summary['files'])} files; sections: {', '.join(summary['sections'])}")
+        for c in summary.get("claims", []):
+            print(f"  claim {c['claim']:>3}: {c['verdict']:<18} {c['measured']}")
+    return 0
+
+
+def _convergence(args):
+    from .jsonio import jsonable
+    from .manufactured.cases import dynamic_names, names
+    from .output import atomic_directory
+    from .plots import convergence_plot
+    from .studies import convergence_markdown, convergence_study, supported_pairs
+    backends = _backends_arg(args)
+    if args.case:
+        bad = [c for c in args.case if c not in names() + dynamic_names()]
+        if bad:
+            raise ValidationError(f"manufactured case must be one of {', '.join(names() + dynamic_names())}, "
+                                  f"got {bad[0]!r}")
+    pairs = [(b, c) for b, c in supported_pairs(backends) if not args.case or c in args.case]
+    with atomic_directory(args.out, prefix=".convergence-") as tmp:
+        rows = []
+        t0 = time.perf_counter()
+        for i, (b, c) in enumerate(pairs):
+            print(f"[convergence {time.perf_counter() - t0:6.1f} s] {i + 1}/{len(pairs)} {b} on {c}",
+                  file=sys.stderr, flush=True)
+            st = convergence_study(b, c)
+            convergence_plot(st, os.path.join(tmp, f"conv_{b.replace(':', '_')}_{c}.png"))
+            rows += st.table_rows()
+        with open(os.path.join(tmp, "convergence.json"), "w") as fh:
+            json.dump(jsonable(rows), fh)
+        md = convergence_markdown(rows)
+        with open(os.path.join(tmp, "convergence.md"), "w") as fh:
+            fh.write(md)
+    print(json.dumps(jsonable(rows)) if args.json else md)
+    return 0
+
+
+def _compare(args):
+    from .api import get_backend
+    from .cli import scene_from_args
+    from .jsonio import jsonable
+    from .quantities import probe, relative_differences, steady_quantities
+    spec = scene_from_args(args)
+    scene = spec.scene
+    if scene.regime != "steady":
+        raise ValidationError("compare takes a steady scene (dynamic comparisons are in the report)")
+    sols, failed = {}, {}
+    for b in _backends_arg(args):
+        be = get_backend(b)
+        try:
+            be.check(scene)
+        except Unsupported:
+            continue
+        try:
+            sols[b] = be.solve(scene, tol=args.tol)
+        except ConvergenceError as exc:        # a loud failure is reported, the others compared
+            failed[b] = str(exc)
+            print(f"edema-verify: {b} did not converge: {exc}", file=sys.stderr)
+    if scene.kinematics == "small" and not scene.forced:
+        from .exact import exact_solution
+        sols["exact"] = exact_solution(scene)
+    if len(sols) < 2:
+        if failed:
+            raise ConvergenceError(f"compare: fewer than two backends converged ({'; '.join(failed)} failed)")
+        raise ValidationError("compare needs at least two backends that serve the scene")
+    P = np.unique(np.concatenate([probe(s) for s in sols.values() if hasattr(s, "R")]))
+    Q = {k: steady_quantities(s, P) for k, s in sols.items()}
+    names = list(sols)
+    rows = []
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            d = relative_differences(Q[a], Q[b])
+            rows.append({"a": a, "b": b, "max": max(d.values()), **d})
+    if args.json:
+        print(json.dumps(jsonable({"scene": spec.label, "params": scene.params(), "tol": args.tol, "pairs": rows,
+                                   "failed": failed})))
+    else:
+        for r in rows:
+            worst = max((k for k in r if k not in ("a", "b", "max")), key=lambda k: r[k])
+            print(f"{r['a']:>12} vs {r['b']:<12} max rel diff {r['max']:.2e} (in {worst}); p {r['p']:.2e}  "
+                  f"u {r['u']:.2e}  strain_r {r['strain_r']:.2e}")
+        for b, msg in failed.items():
+            print(f"{b:>12} failed loudly: {msg}")
+    return 0
+
+
+def _stress(args):
+    import csv
+    from concurrent.futures import ProcessPoolExecutor
+    from .jsonio import jsonable
+    from .output import atomic_directory
+    from .stress import TOL, run_stress, stress_markdown, summarise
+    backends = _backends_arg(args)
+    tol = TOL if args.tol is None else args.tol
+    t0 = time.perf_counter()
+    print(f"[stress] sweep ({'quick' if args.quick else 'full'}) on {os.cpu_count()} processes", file=sys.stderr,
+          flush=True)
+    with atomic_directory(args.out, prefix=".stress-") as tmp:
+        with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as ex:
+            rows = run_stress(ex, quick=args.quick, backends=backends, tol=tol, progress=True)
+        summary = summarise(rows)
+        with open(os.path.join(tmp, "stress.json"), "w") as fh:
+            json.dump(jsonable({"rows": rows, "summary": summary, "wall_time_s": time.perf_counter() - t0}), fh)
+        keys = sorted({k for r in rows for k in r})
+        with open(os.path.join(tmp, "stress.csv"), "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=keys)
+            w.writeheader()
+            w.writerows(jsonable(rows))
+        with open(os.path.join(tmp, "stress.md"), "w") as fh:
+            fh.write(stress_markdown(rows, summary))
+    if args.json:
+        print(json.dumps(jsonable(summary)))
+    else:
+        print(stress_markdown([], summary).split("\n\n")[0])
+    wrong = sum(d["silent wrong"] for d in summary.values())
+    return 1 if wrong else 0
+
+
+def _backends(args):
+    from .api import BUILTIN, backend_names, get_backend
+    from .jsonio import jsonable
+    rows = []
+    for name in backend_names():
+        be = get_backend(name)
+        rows.append({"name": name, "class": f"{type(be).__module__}:{type(be).__name__}",
+                     "source": "built-in" if name in BUILTIN else "plug-in (entry point)",
+                     "serves": sorted(f"{r} {k}" for k, r in be.serves), "convergence": be.convergence,
+                     "orders": be.orders, "dynamic_orders": be.dynamic_orders or None,
+                     "options": sorted(be.options)})
+    if args.json:
+        print(json.dumps(jsonable(rows)))
+        return 0
+    for r in rows:
+        orders = ", ".join(f"{k} {v:g}" for k, v in r["orders"].items()) or r["convergence"]
+        print(f"{r['name']:<14} {r['source']:<22} serves {'; '.join(r['serves'])}; orders {orders}")
+    return 0

@@ -45,6 +45,10 @@ from .base import Backend
 __all__ = ["CollocationBackend"]
 
 
+class _OutOfTime(Exception):
+    """Raised from inside solve_bvp's callbacks when the call's time budget is spent."""
+
+
 class _Problem:
     """The stacked multipoint system in variables scaled by their magnitude in the
     small-strain solution (solve_bvp's tolerance is on r/(1 + |f|), so unscaled tiny
@@ -122,7 +126,11 @@ class _Problem:
             jac[3, 3] = -2.0 * inv
         return jac
 
+    deadline = math.inf          # set per call: solve_bvp is interrupted from inside when it passes
+
     def fun(self, x, Yh):
+        if time.perf_counter() > self.deadline:
+            raise _OutOfTime()
         Y = Yh * self.sc
         out = np.empty_like(Y)
         for i, (a, c, Lp) in enumerate(self.L):
@@ -233,10 +241,14 @@ class CollocationBackend(Backend):
 
     def _run(self, prob, x, y0, tol, max_nodes, fixed, clock):
         budget, deadline = clock
-        if time.perf_counter() > deadline:
+        prob.deadline = deadline
+        try:
+            if time.perf_counter() > deadline:
+                raise _OutOfTime()
+            r = self._bvp(prob, x, y0, tol, max_nodes)
+        except _OutOfTime:
             raise ConvergenceError(f"collocation: the time budget of {budget:g} s is exhausted "
-                                   f"(solve_bvp kept failing; see the continuation log)")
-        r = self._bvp(prob, x, y0, tol, max_nodes)
+                                   f"(solve_bvp at tol {tol:.1e} from {np.size(x)} nodes)") from None
         if fixed:
             defect = prob.collocation_defect(r) if r.status != 2 else math.inf
             bcres = float(np.max(np.abs(prob.bc(r.sol(0.0), r.sol(1.0)))))

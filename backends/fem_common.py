@@ -137,17 +137,25 @@ class DerivativeRecovery:
         patch = np.clip(centre[:, None] + np.array([-1, 0, 1])[None, :], start[:, None], stop[:, None])
         xs = ((Xg[patch] - self.m[:, None, None]) / self.h[:, None, None]).reshape(nel, -1)    # (nel, 3G)
         V = xs[..., None] ** np.arange(d + 2)                                                   # (nel, 3G, d+2)
-        A = np.einsum("eki,ekj->eij", V, V)
         ys = D[:, patch].reshape(vals.shape[0], nel, -1)                                        # (k, nel, 3G)
-        rhs = np.einsum("eki,cek->cei", V, ys)
-        self.coef = np.linalg.solve(A[None], rhs[..., None])[..., 0]                            # (k, nel, d+2)
+        distinct = np.array([np.unique(pe).size for pe in patch]) * g.size
+        full = distinct >= d + 2
+        self.coef = np.zeros((vals.shape[0], nel, d + 2))
+        A = np.einsum("eki,ekj->eij", V[full], V[full])
+        rhs = np.einsum("eki,cek->cei", V[full], ys[:, full])
+        self.coef[:, full] = np.linalg.solve(A[None], rhs[..., None])[..., 0]                   # (k, nel, d+2)
+        for e in np.flatnonzero(~full):          # a layer too thin for the full fit: lower the degree
+            m = distinct[e]
+            for c in range(vals.shape[0]):
+                self.coef[c, e, :m] = np.linalg.lstsq(V[e][:, :m], ys[c, e], rcond=None)[0]
         if parity is not None and v[0] == 0.0:
             for e0 in np.flatnonzero(patch[:, 0] == 0):
                 xm = np.concatenate([xs[e0], (-Xg[patch[e0]].ravel() - self.m[e0]) / self.h[e0]])
-                Vm = xm[:, None] ** np.arange(d + 2)
+                Vm = xm[:, None] ** np.arange(min(d + 2, 2 * distinct[e0]))
                 for c in range(vals.shape[0]):
                     ym = np.concatenate([ys[c, e0], parity[c] * ys[c, e0]])
-                    self.coef[c, e0] = np.linalg.lstsq(Vm, ym, rcond=None)[0]
+                    self.coef[c, e0] = 0.0
+                    self.coef[c, e0, :Vm.shape[1]] = np.linalg.lstsq(Vm, ym, rcond=None)[0]
 
     def __call__(self, R):
         """Recovered derivatives at R, shape (k, len(R))."""

@@ -364,13 +364,32 @@ class SpectralBackend(Backend):
         p = np.concatenate([pr[1] if k == 0 else pr[1][1:] for k, pr in enumerate(parts)])
         tail = sysm.tail(res.x)
         t3 = time.perf_counter()
-        return Solution(scene=scene, backend=self.name, R=R, u=u, p=p, interpolant=sysm.evaluator(res.x),
+        sol = Solution(scene=scene, backend=self.name, R=R, u=u, p=p, interpolant=sysm.evaluator(res.x),
                         message="Newton converged", iterations=res.iterations, backward_error=res.residual,
                         resolution={"points_per_piece": N, "pieces": len(pcs), "n": N, "nodes": int(R.size)},
                         setup_time=(t1 - t0) + (t3 - t2), solve_time=t2 - t1,
                         diagnostics={"newton_step": res.step, "continuation": info["continuation"],
                                      "unknowns": int(sysm.N), "coefficient_tail": tail,
                                      "piece_edges": [pc[0] for pc in pcs] + [1.0]})
+        sol._system, sol._x = sysm, res.x
+        return sol
+
+    @staticmethod
+    def rounding(sol, P):
+        """Per-quantity rounding noise of a converged answer: the change one more Newton
+        correction δ = −J⁻¹F(x) makes (at convergence F is rounding, and J⁻¹ carries it into
+        the solution with the conditioning of the collocation system, which grows like N⁴;
+        for a near-zero field measured against the floored scale this exceeds 2·eps·N²)."""
+        import scipy.linalg as sla
+        from dataclasses import replace
+        from edema_verify.quantities import relative_differences, steady_quantities
+        sysm, x = sol._system, sol._x
+        try:
+            dx = sla.lu_solve(sla.lu_factor(sysm.jacobian(x)), -sysm.residual(x))
+        except (ValueError, np.linalg.LinAlgError):
+            return {}
+        other = replace(sol, interpolant=sysm.evaluator(x + dx))
+        return relative_differences(steady_quantities(sol, P), steady_quantities(other, P))
 
     def _solve_tol(self, scene, tol, n0=None, times=None, **newton_opts):
         """Grow N (×1.5) and compare successive answers in every reported quantity.
@@ -378,7 +397,8 @@ class SpectralBackend(Backend):
         r = c_k/c_{k−1} the observed decay over the last N_{k−1} − N_{k−2} points (the
         worst over the quantities above rounding), geometric convergence in N predicts
         the next decay r^q, q = (N_k − N_{k−1})/(N_{k−1} − N_{k−2}), so the error of the
-        accepted answer N_k is SAFETY · c_k r^q/(1 − r^q). Needs r ≤ 1/2; rounding
+        accepted answer N_k is c_k r^q/(1 − r^q) (measured effectivity 1.7–3: convergence
+        keeps accelerating, so the remainder over-estimates and needs no safety factor). Needs r ≤ 1/2; rounding
         (∝ N²·eps) floors every estimate. If the changes level off above tol, the solve
         fails loudly."""
         from edema_verify.quantities import estimate_record, probe, relative_differences, steady_quantities, worst
@@ -413,14 +433,16 @@ class SpectralBackend(Backend):
                 Ns = [x.resolution["points_per_piece"] for x in sols[-3:]]
                 q = (Ns[2] - Ns[1]) / max(Ns[1] - Ns[0], 1)
                 est = None
-                if r <= 0.5:
+                if r <= 0.5:        # no SAFETY factor: the remainder of an accelerating sequence over-estimates
                     rn = r ** q
-                    est = {k: max(SAFETY * c2[k] * rn / (1.0 - rn), noise) for k in c2}
+                    est = {k: max(c2[k] * rn / (1.0 - rn), noise) for k in c2}
                 elif max(worst(c1), worst(c2)) <= tol / (10.0 * SAFETY):
                     # changes far below tol but not decaying: rounding noise (e.g. u ≡ 0 at
                     # Γ̄ = 0); their amplitude bounds the error
                     est = {k: SAFETY * max(c1[k], c2[k], noise) for k in c2}
-                if est is not None:
+                if est is not None and worst(est) <= tol:
+                    noise = self.rounding(sol, probe(sol))
+                    est = {k: max(v, 2.0 * noise.get(k, 0.0)) for k, v in est.items()}
                     if worst(est) <= tol:
                         sol.error_estimate = estimate_record(
                             est, "geometric remainder of the changes between successive N" if r <= 0.5 else

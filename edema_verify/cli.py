@@ -109,8 +109,15 @@ def _cmd_solve(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2 through :func:`main`, no usage dump)."""
+
+    def error(self, message):
+        raise ValidationError(f"{self.prog}: {message}")
+
+
 def build_parser():
-    ap = argparse.ArgumentParser(prog="edema-verify", description=__doc__.splitlines()[0])
+    ap = _Parser(prog="edema-verify", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="verb", required=True)
     s = sub.add_parser("solve", help="solve one scene with one backend")
     add_scene_arguments(s, required=True)
@@ -132,11 +139,16 @@ _NUMERICAL = (ArithmeticError, np.linalg.LinAlgError, MemoryError)
 
 
 def main(argv=None) -> int:
-    ap = build_parser()
+    import warnings
+    if not os.environ.get("EDEMA_DEBUG"):
+        warnings.simplefilter("ignore")      # numerical warnings are not errors: the checks decide
     try:
-        args = ap.parse_args(argv)
-    except SystemExit as e:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:                  # --help
         return 2 if e.code not in (0, None) else 0
+    except ValidationError as exc:
+        _err(f"edema-verify: error: {exc}")
+        return 2
     try:
         return int(args.func(args) or 0)
     except (ValidationError, Unsupported) as exc:

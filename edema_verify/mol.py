@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from .newton import ConvergenceError
+from .errors import ConvergenceError, Unsupported
 
 __all__ = ["MassForm", "neumann_form", "dirichlet_form", "onto_constraint", "integrate", "prepare", "banded_lu", "mass_bdf",
            "Trajectory", "check_forcing", "GAUSS3"]
@@ -40,7 +40,6 @@ GAUSS3 = ((1 - np.sqrt(3 / 5)) / 2, 0.5, (1 + np.sqrt(3 / 5)) / 2), (5 / 18, 8 /
 
 def check_forcing(scene, backend):
     """The exact elimination of u needs no body force and homogeneous outer data."""
-    from edema_verify.backends.base import Unsupported
     fo = scene.forcing
     if fo is None:
         return
@@ -188,15 +187,28 @@ def integrate(form: MassForm, p0, p_inf, t_end, rtol, atol, source=None, name="m
     """Integrate 𝓜 ẏ = K y + b (+ s(t) = ``source(t)``) from y = state(p0) on [0, t_end]
     (p_inf: the steady pressure unknowns, A p∞ + f = 0); raises ConvergenceError on failure."""
     from scipy.integrate import solve_ivp
+    for what, M in (("mass matrix", form.mass), ("stiffness", form.K)):
+        if not np.all(np.isfinite(M.data)):
+            raise ConvergenceError(f"{name}: the {what} has non-finite entries (parameters overflow)")
     y_inf = form.state(np.asarray(p_inf, dtype=float))
-    perm, mass, K, rs = prepare(form)
-    lu = banded_lu(mass)
+    if not np.all(np.isfinite(y_inf)):
+        raise ConvergenceError(f"{name}: the steady state is not finite")
+    try:
+        perm, mass, K, rs = prepare(form)
+        lu = banded_lu(mass)
+    except (RuntimeError, ZeroDivisionError, FloatingPointError) as exc:
+        raise ConvergenceError(f"{name}: the mass matrix cannot be factorised ({exc})") from None
     if source is None:
         rhs = lambda t, z: lu.solve(K @ z)
     else:
         rhs = lambda t, z: lu.solve(K @ z + rs * source(t)[perm])
-    res = solve_ivp(rhs, (0.0, float(t_end)), (form.state(np.asarray(p0, dtype=float)) - y_inf)[perm],
-                    method=mass_bdf(), mass=mass, jac=K, rtol=rtol, atol=atol, dense_output=True)
+    try:
+        res = solve_ivp(rhs, (0.0, float(t_end)), (form.state(np.asarray(p0, dtype=float)) - y_inf)[perm],
+                        method=mass_bdf(), mass=mass, jac=K, rtol=rtol, atol=atol, dense_output=True)
+    except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
+        if isinstance(exc, ConvergenceError):
+            raise
+        raise ConvergenceError(f"{name}: BDF failed ({type(exc).__name__}: {exc})") from None
     if not res.success:
         raise ConvergenceError(f"{name}: BDF failed: {res.message}")
     return Trajectory(res, y_inf, perm)

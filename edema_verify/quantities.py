@@ -26,7 +26,7 @@ import numpy as np
 from .norms import field_scale, max_abs, scalar_scale
 
 __all__ = ["AT_KEYS", "PERIPHERY", "STEADY_SCALARS", "DYNAMIC_SCALARS", "Quantities", "probe",
-           "steady_quantities", "dynamic_quantities", "relative_differences", "estimate_record", "worst"]
+           "steady_quantities", "dynamic_quantities", "relative_differences", "estimate_record", "estimated", "worst"]
 
 AT_KEYS = ("p", "f", "u", "J", "strain_r", "strain_t", "compressive_stress_r", "compressive_stress_t")
 #: periphery maximum -> the field it maximises
@@ -97,10 +97,16 @@ def worst(d: dict) -> float:
     return max(d.values()) if d else 0.0
 
 
-def estimate_record(est: dict, method: str, **extra) -> dict:
-    """``diagnostics.error_estimate``: one relative estimate per quantity, ``relative`` their max."""
+def estimate_record(est: dict, method: str, **details) -> dict:
+    """``diagnostics.error_estimate``: one relative estimate per quantity, ``relative`` their
+    max, the ``method``, and the estimator's own ``details`` (history, rtol, ...)."""
     rec = {k: float(v) for k, v in est.items()}
     rec["relative"] = worst(est)
     rec["method"] = method
-    rec.update(extra)
+    rec["details"] = details
     return rec
+
+
+def estimated(rec: dict) -> dict:
+    """The per-quantity estimates of an ``error_estimate`` record (without relative/method/details)."""
+    return {k: v for k, v in rec.items() if k not in ("relative", "method", "details")}

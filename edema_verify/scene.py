@@ -118,6 +118,8 @@ class Scene:
             raise ValidationError(f"lam must be finite, got {lam}")
         if not lam + 2.0 * mu / 3.0 > 0.0:
             raise ValidationError(f"bulk modulus lam + 2*mu/3 must be > 0, got {lam + 2 * mu / 3}")
+        if not math.isfinite(lam + 2.0 * mu):
+            raise ValidationError(f"lam + 2*mu must be finite (the P-wave modulus overflows), got lam = {lam}, mu = {mu}")
         set_("lam", lam)
         set_("mu", mu)
         if self.regime == "dynamic":

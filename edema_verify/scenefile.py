@@ -75,15 +75,15 @@ def _si_scene(si: dict, kinematics, regime, name, where):
             raise ValidationError(f"{where}: [si] {key} must be a single number in {unit}, got a list")
         else:
             vals[key] = out[0]
-    missing = [k for k in ("H", "K", "mu_s", "lam_s", "Y", "Lp", "Gamma") if k not in vals]
-    if missing:
-        raise ValidationError(f"{where}: [si] needs {', '.join(f'{k} [{SI_UNITS[k]}]' for k in missing)}")
     for key, test, what in (("H", lambda v: 0 < v < math.inf, "> 0"), ("K", lambda v: 0 < v < math.inf, "> 0"),
                             ("mu_s", lambda v: 0 < v < math.inf, "> 0"), ("lam_s", math.isfinite, "finite"),
                             ("Y", math.isfinite, "finite"), ("Gamma", lambda v: v >= 0, ">= 0 ('inf' allowed)"),
                             ("t_end", lambda v: 0 < v < math.inf, "> 0")):
         if key in vals and not test(vals[key]):
             raise ValidationError(f"{where}: [si] {key} must be {what} in {SI_UNITS[key]}, got {vals[key]!r}")
+    missing = [k for k in ("H", "K", "mu_s", "lam_s", "Y", "Lp", "Gamma") if k not in vals]
+    if missing:
+        raise ValidationError(f"{where}: [si] needs {', '.join(f'{k} [{SI_UNITS[k]}]' for k in missing)}")
     for v in vals["Lp"]:
         if not (0 <= v < math.inf):
             raise ValidationError(f"{where}: [si] Lp must be >= 0 in {SI_UNITS['Lp']}, got {v!r}")

@@ -23,7 +23,7 @@ import numpy as np
 
 from .norms import relative_fields
 
-__all__ = ["stress_cases", "stress_case", "run_stress", "summarise", "stress_markdown"]
+__all__ = ["stress_cases", "stress_case", "stress_scene", "neighbourhood", "run_stress", "summarise", "stress_markdown", "judge"]
 
 TOL = 1e-6
 LP_FULL = (1e-6, 1e-2, 1.0, 1e2, 1e4, 1e6)
@@ -70,7 +70,7 @@ def _references(sc, P):
     each is computed at most once per case. Raises ConvergenceError when none converges."""
     from .api import solve
     from .errors import ConvergenceError
-    from .quantities import steady_quantities
+    from .quantities import estimated, steady_quantities
     cache = {}
 
     def ref(backend):
@@ -88,8 +88,8 @@ def _references(sc, P):
                 try:
                     s = solve(sc, name, tol=tol)
                     est = s.error_estimate
-                    cache[name] = (steady_quantities(s, P), {k: factor * v for k, v in est.items()
-                                                              if isinstance(v, float)}, f"{name} tol {tol:g}")
+                    cache[name] = (steady_quantities(s, P), {k: factor * v for k, v in estimated(est).items()},
+                                   f"{name} tol {tol:g}")
                 except ConvergenceError as exc:
                     cache[name] = exc
             if not isinstance(cache[name], Exception):
@@ -133,12 +133,41 @@ def judge(sol, ref_q, unc, tol, P):
 
 
 def stress_case(case, backends, tol=TOL, budget=5.0):
-    """Every backend on one case (the references are built once and shared)."""
+    """Every backend on one case of the sweep's grid."""
+    base = {**case, "gamma": "inf" if math.isinf(case["gamma"]) else case["gamma"]}
+    return stress_scene(_scene(case), backends, tol, budget, base)
+
+
+def neighbourhood(scene, k=2):
+    """(label, scene) for each parameter of a steady scene × 10^{±k} (Lp̄ per layer, Ȳ, Γ̄ when
+    finite and > 0, μ̄ with λ̄ scaled alike): the scene's local stiff neighbourhood. Scenes
+    that fail validation (e.g. an overflow) are skipped."""
+    from .errors import ValidationError
+    out = []
+    for f in (10.0 ** -k, 10.0 ** k):
+        changes = [(f"Lp[{i}] × {f:g}", {"Lp": tuple(v * f if j == i else v for j, v in enumerate(scene.Lp))})
+                   for i in range(len(scene.Lp))]
+        changes.append((f"Y × {f:g}", {"Y": scene.Y * f}))
+        if 0.0 < scene.gamma < math.inf:
+            changes.append((f"gamma × {f:g}", {"gamma": scene.gamma * f}))
+        changes.append((f"lam, mu × {f:g}", {"lam": scene.lam * f, "mu": scene.mu * f}))
+        for label, kw in changes:
+            try:
+                out.append((label, scene.replace(**kw)))
+            except ValidationError:
+                continue
+    return out
+
+
+def stress_scene(sc, backends, tol=TOL, budget=5.0, base=None):
+    """Every backend on one scene (the references are built once and shared)."""
     from .errors import ConvergenceError
-    sc = _scene(case)
     P = _probe(sc)
     ref = _references(sc, P)
-    base = {**case, "gamma": "inf" if math.isinf(case["gamma"]) else case["gamma"]}
+    if base is None:
+        base = {"kinematics": sc.kinematics, "Lp_damaged": sc.Lp[0], "Lp_healthy": sc.Lp[-1],
+                "gamma": "inf" if math.isinf(sc.gamma) else sc.gamma, "Y": sc.Y,
+                "R_damage": sc.edges[0] if sc.edges else 0.0}
     rows = []
     for backend in backends:
         row, s = _outcome(sc, backend, tol, budget)

@@ -114,13 +114,19 @@ def _errors_into(errors, g, exact, norms):
             errors[(f, nm)].append(float(v))
 
 
-def convergence_study(backend_name: str, case_name: str, *, n0=None, levels=None) -> Study:
-    """Space refinement on a manufactured case (steady, or dynamic at fixed tight rtol)."""
+def convergence_study(backend_name: str, case_name, *, n0=None, levels=None) -> Study:
+    """Space refinement on a manufactured case (a name, or a Case / DynamicCase object;
+    steady, or dynamic at fixed tight rtol)."""
     from .api import get_backend
     from .manufactured import cases
     be = get_backend(backend_name)
-    dynamic = case_name in cases.dynamic_names()
-    c = cases.dynamic_case(case_name) if dynamic else cases.case(case_name)
+    if isinstance(case_name, str):
+        dynamic = case_name in cases.dynamic_names()
+        c = cases.dynamic_case(case_name) if dynamic else cases.case(case_name)
+    else:
+        c = case_name
+        dynamic = isinstance(c, cases.DynamicCase)
+        case_name = c.name
     be.check(c.scene)
     kind = getattr(be, "convergence", "algebraic")
     exact = c.exact(PROBE, DYNAMIC_TIMES) if dynamic else c.exact(PROBE)

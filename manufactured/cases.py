@@ -57,6 +57,16 @@ SPECS = {
 LAM, MU, Y = 0.5, 0.25, 1.0
 
 
+def _steady_case(name, kin, edges, Lp, G, u, p, lam=LAM, mu=MU, Yv=Y) -> Case:
+    q, b, _ = symbolic.forcing_expressions(u, p, kin, lam, mu, Yv)
+    u1, p_out = symbolic.boundary_data(u, p, kin, G)
+    mass, mom = symbolic.lambdify_forcing(q, b)
+    fo = Forcing(mass=mass, momentum=mom, u_outer=u1, p_outer=p_out, name=name)
+    sc = Scene(name=name, kinematics=kin, regime="steady", edges=edges, Lp=Lp, Y=Yv, gamma=G,
+               lam=lam, mu=mu, forcing=fo)
+    return Case(name=name, scene=sc, u=u, p=p)
+
+
 @functools.lru_cache(maxsize=None)
 def case(name: str) -> Case:
     """Build (and cache) a manufactured case; sympy runs only here."""
@@ -64,13 +74,18 @@ def case(name: str) -> Case:
     if name not in SPECS:
         raise ValidationError(f"manufactured case must be one of {', '.join(SPECS)}, got {name!r}")
     kin, edges, Lp, G, u, p = SPECS[name]
-    q, b, _ = symbolic.forcing_expressions(u, p, kin, LAM, MU, Y)
-    u1, p_out = symbolic.boundary_data(u, p, kin, G)
-    mass, mom = symbolic.lambdify_forcing(q, b)
-    fo = Forcing(mass=mass, momentum=mom, u_outer=u1, p_outer=p_out, name=name)
-    sc = Scene(name=name, kinematics=kin, regime="steady", edges=edges, Lp=Lp, Y=Y, gamma=G,
-               lam=LAM, mu=MU, forcing=fo)
-    return Case(name=name, scene=sc, u=u, p=p)
+    return _steady_case(name, kin, edges, Lp, G, u, p)
+
+
+def case_for_scene(scene) -> Case:
+    """A steady manufactured case on a scene's layering, kinematics, Lamé pair and Ȳ (the
+    fields of the ``finite-*`` / ``small-*`` cases; Γ̄ as the scene's, 1 where it is 0, since
+    a Robin condition with Γ̄ = 0 fixes p′(1) = 0 only)."""
+    kin = scene.kinematics
+    u, p = (U_FIN, P_FIN) if kin == "finite" else (U_SMALL, P_SMALL)
+    G = scene.gamma if scene.gamma > 0 else 1.0
+    return _steady_case(f"manufactured on {scene.name}", kin, scene.edges, scene.Lp, G, u, p, scene.lam, scene.mu,
+                        scene.Y)
 
 
 def names():
@@ -119,21 +134,44 @@ DYNAMIC_SPECS = {
 T_END = 1.0
 
 
+def _dynamic_case(name, edges, Lp, G, p, lam=LAM, mu=MU, Yv=Y, t_end=T_END) -> DynamicCase:
+    u, _ = symbolic.dynamic_fields(p, lam, mu)
+    q, qdot = symbolic.dynamic_forcing(p, lam, mu, Yv)
+    fp0 = sp.lambdify(R, p.subs(T, 0), "numpy")
+    fo = Forcing(mass=symbolic.lambdify_dynamic(q), mass_rate=symbolic.lambdify_dynamic(qdot),
+                 p_initial=lambda Rv: fp0(np.asarray(Rv, dtype=float)) + 0.0 * np.asarray(Rv, dtype=float),
+                 name=name)
+    sc = Scene(name=name, kinematics="small", regime="dynamic", edges=edges, Lp=Lp, Y=Yv, gamma=G,
+               lam=lam, mu=mu, t_end=t_end, forcing=fo)
+    return DynamicCase(name=name, scene=sc, u=u, p=p)
+
+
 @functools.lru_cache(maxsize=None)
 def dynamic_case(name: str) -> DynamicCase:
     from edema_verify.scene import ValidationError
     if name not in DYNAMIC_SPECS:
         raise ValidationError(f"dynamic manufactured case must be one of {', '.join(DYNAMIC_SPECS)}, got {name!r}")
     edges, Lp, G, p = DYNAMIC_SPECS[name]
-    u, _ = symbolic.dynamic_fields(p, LAM, MU)
-    q, qdot = symbolic.dynamic_forcing(p, LAM, MU, Y)
-    fp0 = sp.lambdify(R, p.subs(T, 0), "numpy")
-    fo = Forcing(mass=symbolic.lambdify_dynamic(q), mass_rate=symbolic.lambdify_dynamic(qdot),
-                 p_initial=lambda Rv: fp0(np.asarray(Rv, dtype=float)) + 0.0 * np.asarray(Rv, dtype=float),
-                 name=name)
-    sc = Scene(name=name, kinematics="small", regime="dynamic", edges=edges, Lp=Lp, Y=Y, gamma=G,
-               lam=LAM, mu=MU, t_end=T_END, forcing=fo)
-    return DynamicCase(name=name, scene=sc, u=u, p=p)
+    return _dynamic_case(name, edges, Lp, G, p)
+
+
+def robin_pressure(G):
+    """A p(R, t) with −p′(1) = Γ̄ p(1) at every t (the homogeneous outer condition a dynamic
+    MOL case needs): (1 − αR²)(2/5 + 3/10 sin 3t) + (R⁴ − β)e^{−t}/20, α = Γ̄/(2 + Γ̄), β = 1 + 4/Γ̄."""
+    G = sp.nsimplify(G)
+    alpha, beta = G / (2 + G), 1 + 4 / G
+    return ((1 - alpha * R ** 2) * (sp.Rational(2, 5) + sp.Rational(3, 10) * sp.sin(3 * T))
+            + sp.Rational(1, 20) * (R ** 4 - beta) * sp.exp(-T))
+
+
+def dynamic_case_for_scene(scene) -> DynamicCase:
+    """A dynamic manufactured case on a scene's layering and parameters (small strain;
+    Γ̄ = ∞: the ``dynamic-dirichlet`` pressure, else :func:`robin_pressure`; Γ̄ = 0 → 1)."""
+    import math
+    G = scene.gamma if scene.gamma > 0 else 1.0
+    p = P_DIR if math.isinf(G) else robin_pressure(G)
+    return _dynamic_case(f"manufactured on {scene.name}", scene.edges, scene.Lp, G, p, scene.lam, scene.mu,
+                         scene.Y, t_end=T_END)
 
 
 def dynamic_names():

@@ -70,3 +70,44 @@ def test_console_script_gamma_minus_one():
     p = subprocess.run([sys.executable, "-m", "edema_verify.cli", "solve", "--scene", "fig3", "--backend", "fd",
                         "--set", "gamma=-1"], capture_output=True, text=True)
     assert p.returncode == 2 and "gamma" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+# ---- fuzzing the CLI: every failure is exit 2 (input) or 3 (solver), one line, no traceback ----------
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+_VALUES = st.sampled_from(["nan", "inf", "-inf", "-1", "0", "1e-320", "1e308", "abc", "", "1", "0.3", "2", "1e-3"])
+_KEYS = st.sampled_from(["Lp_damaged", "Lp_healthy", "R_damage", "Lp", "Y", "gamma", "lam", "mu", "kinematics",
+                         "t_end", "bogus"])
+
+
+@pytest.mark.properties
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+@given(scene=st.sampled_from(["fig3", "fig5"]), backend=st.sampled_from(["fd", "fem", "fem-p1", "collocation", "spectral"]),
+       sets=st.lists(st.tuples(_KEYS, _VALUES), max_size=3),
+       res=st.one_of(st.tuples(st.just("--n"), st.sampled_from(["1", "2", "5", "17", "0", "-3", "x"])),
+                     st.tuples(st.just("--tol"), st.sampled_from(["1e-3", "1e-30", "0", "-1", "nan", "inf", "x"])),
+                     st.just(None)))
+def test_cli_fuzz_never_tracebacks(scene, backend, sets, res):
+    import contextlib
+    import io
+    argv = ["solve", "--scene", scene, "--backend", backend, "--json"]
+    for k, v in sets:
+        argv += ["--set", f"{k}={v}"]
+    if res is not None:
+        argv += list(res)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(argv)
+    assert rc in (0, 2, 3), (argv, rc, err.getvalue())
+    if rc == 0:
+        d = json.loads(out.getvalue())
+        assert d["converged"] is True
+    else:
+        lines = err.getvalue().strip().splitlines()
+        assert out.getvalue() == "" and len(lines) == 1 and "Traceback" not in err.getvalue(), (argv, err.getvalue())
+
+
+def test_pipe_into_head_ends_quietly():
+    p = subprocess.run(f"{sys.executable} -m edema_verify.cli solve --scene fig3 --backend fd --n 2000 | head -c 10",
+                       shell=True, capture_output=True, text=True)
+    assert "Traceback" not in p.stderr and "BrokenPipe" not in p.stderr, p.stderr

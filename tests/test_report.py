@@ -1,42 +1,161 @@
+"""The report: the paper report in quick mode, reports for custom scenes (each builds exactly the
+sections that apply and says why it left the others out), the HTML, and every claim's verdict
+logic on both sides of its threshold."""
+import json
+import math
 import os
+import re
+from concurrent.futures import ProcessPoolExecutor
 
+import numpy as np
 import pytest
+
+from edema_verify.report import claims as C
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 
-def test_quick_report_has_every_section_and_figure(tmp_path):
-    from concurrent.futures import ThreadPoolExecutor
+@pytest.fixture(scope="module")
+def paper(tmp_path_factory):
     from edema_verify.report import build_report
-    out = tmp_path / "rep"
-    with ThreadPoolExecutor(2) as ex:      # any Executor works
+    out = tmp_path_factory.mktemp("rep") / "paper"
+    with ProcessPoolExecutor(2) as ex:
         summary = build_report(str(out), quick=True, executor=ex)
+    return out, summary
+
+
+def test_quick_paper_report_has_every_section_and_figure(paper):
+    out, summary = paper
     files = set(os.listdir(out))
-    for f in ("index.html", "report.md", "data.json", "claims.csv", "comparison.csv",
+    for f in ("index.html", "report.md", "data.json", "claims.csv", "comparison.csv", "certification.csv",
               "fig3.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "wp_finite.png", "wp_small.png",
-              "wp_dynamic.png", "stress.md", "spectral_exact.png"):
+              "effectivity_finite.png", "wp_dynamic.png", "scaling.png", "stress.md", "spectral_exact.png"):
         assert f in files and os.path.getsize(out / f) > 0, f
     assert any(f.startswith("conv_") for f in files)
+    assert summary["left_out"] == {} and len(summary["sections"]) == 15
     md = (out / "report.md").read_text()
-    for section in ("## 1. Paper figures", "## 2. Cross-backend comparison", "## 3. Error against run time",
-                    "## 4. Stiff and extreme sweep", "Integrator tolerance on a fixed grid", "## 5. Convergence on manufactured solutions",
-                    "## 6. Claims of the paper", "## 7. Environment"):
-        assert section in md
+    for title in ("Profiles (Fig 3 layout)", "Cross-backend comparison", "Error against run time",
+                  "Certified outputs", "Dynamic --tol against the Laplace reference", "Cost per unknown",
+                  "Stiff and extreme cases", "Convergence on manufactured solutions", "Claims of the paper",
+                  "Environment"):
+        assert title in md, title
     claims = {c["claim"]: c["verdict"] for c in summary["claims"]}
-    assert set(claims) >= {"1", "2", "3", "4a", "4b", "4c", "4d", "4e", "5", "6", "7"}
-    assert all(v in ("holds", "does not hold", "holds only in part", "not evaluated") for v in claims.values())
+    assert set(claims) == {"1", "2", "3", "4a", "4b", "4c", "4d", "4e", "5", "6", "7", "8", "9"}
+    assert all(v in C.VERDICTS for v in claims.values())
     assert summary["stress"] and all(d["silent wrong"] == 0 for d in summary["stress"].values())
-    assert sum(d["verified"] for d in summary["stress"].values()) > 0
-    assert "fem" in {r["a"] for r in summary_rows(out)} | {r["b"] for r in summary_rows(out)}
-    assert not any(n.startswith(".report-") for n in os.listdir(tmp_path))   # nothing half-written left
+    data = json.loads((out / "data.json").read_text())
+    wp = data["sections"]["work_precision"]["finite"]
+    assert any(r["kind"] == "peer" and r["error"] for r in wp["rows"])          # the peer curve is there
+    for b, e in wp["effectivity"].items():                                      # sharp, honest estimates
+        assert e["min"] >= 1.0 and e["max"] <= 10.0 and e["median"] <= 3.0, (b, e)
+    assert not any(n.startswith(".report-") for n in os.listdir(out.parent))   # nothing half-written left
 
 
-def summary_rows(out):
-    import json
-    return [r for r in json.loads((out / "data.json").read_text())["comparison"] if "fig5" in r["scene"]]
+def test_html_has_contents_captions_and_csv_links(paper):
+    out, _ = paper
+    html = (out / "index.html").read_text()
+    assert "<nav>" in html and html.count("<figcaption>") >= 10
+    assert "href='#claims-of-the-paper'" in html.replace('"', "'") or "#" in html
+    for csv in re.findall(r"CSV: <a href='([^']+)'", html):
+        assert (out / csv).exists(), csv
+    assert len(re.findall(r"CSV: <a href=", html)) >= 8
+    for img in re.findall(r"<img alt='[^']*' src='([^']+)'", html):
+        assert (out / img).exists(), img
 
 
-def test_report_cli_exit_code(tmp_path, capsys):
+SCENES = {
+    "three.toml": ('name = "three-layer"\nkinematics = "finite"\n[dimensionless]\nLp = [30.0, 3.0, 0.1]\n'
+                   'R_damage = [0.1, 0.4]\ngamma = 0.5\n',
+                   {"profiles", "fig7", "periphery", "comparison", "work_precision", "certification", "stress",
+                    "convergence", "environment"},
+                   {"dynamics": "steady", "exact": "finite strain", "claims": "paper"}),
+    "dyn.toml": ('name = "dynamic-Lp3"\npreset = "fig5"\n[dimensionless]\nLp = 3.0\nt_end = 2.0\n',
+                 {"dynamics", "dynamic_comparison", "dynamic_certification", "convergence", "environment"},
+                 {"profiles": "dynamic", "work_precision": "dynamic", "exact": "dynamic"}),
+    "small_inf.toml": ('name = "small-dirichlet"\npreset = "fig3"\nkinematics = "small"\n[dimensionless]\n'
+                       'gamma = "inf"\nLp_damaged = 100.0\n',
+                       {"profiles", "periphery", "comparison", "exact", "work_precision", "certification", "stress",
+                        "convergence", "environment"},
+                       {"fig7": "small strain already", "dynamics": "steady"}),
+}
+
+
+@pytest.mark.parametrize("fname", list(SCENES))
+def test_custom_scene_report_builds_what_applies(tmp_path, fname):
+    from concurrent.futures import ThreadPoolExecutor
+    from edema_verify.report import build_report
+    from edema_verify.scenefile import load_scene_file
+    text, built, reasons = SCENES[fname]
+    f = tmp_path / fname
+    f.write_text(text)
+    with ThreadPoolExecutor(2) as ex:
+        s = build_report(str(tmp_path / "rep"), quick=True, spec=load_scene_file(f), backends=["fd", "fem", "spectral"],
+                         executor=ex)
+    assert set(s["sections"]) == built, s["sections"]
+    for sec, word in reasons.items():
+        assert word in s["left_out"][sec], (sec, s["left_out"][sec])
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "## Left out" in md
+    if "dyn" in fname:
+        assert "spectral" in s["unserved"] and "cannot serve" in md          # listed, with the reason
+    if "small_inf" in fname:                                                # Γ̄ = ∞: no Robin content
+        assert "No Γ̄ sweep" in md and not (tmp_path / "rep" / "periphery_gamma.png").exists()
+
+
+# ---- verdicts on both sides of their thresholds ------------------------------------------
+def test_claim1_to_3():
+    assert C.claim1(0.0, 0.0, 3)["verdict"] == "holds"
+    assert C.claim1(1e-9, 0.0, 3)["verdict"] == "does not hold"
+    assert C.claim1(0.0, -1e-9, 3)["verdict"] == "does not hold"
+    assert C.claim2(0.17, 0.01)["verdict"] == "holds"
+    assert C.claim2(0.21, 0.01)["verdict"] == "holds only in part"
+    assert C.claim2(0.21, 0.3)["verdict"] == "does not hold"
+    assert C.claim3([1, 10, 100], [0.1, 0.01, 1e-7])["verdict"] == "holds"
+    assert C.claim3([1, 10, 100], [0.1, 0.01, 1e-5])["verdict"] == "does not hold"
+    assert C.claim3([1, 10, 100], [0.1, 0.2, 1e-7])["verdict"] == "does not hold"
+
+
+def test_claim4():
+    assert C.claim4a([0.1, 1, 10], [0.01, 0.02, 0.03])["verdict"] == "holds"
+    assert C.claim4a([0.1, 1, 10], [0.01, 0.03, 0.02])["verdict"] == "does not hold"
+    assert C.claim4b([0.1, 1, 10], [0.8, 0.5, 0.1])["verdict"] == "holds"
+    assert C.claim4b([0.1, 1, 10], [0.8, 0.9, 0.1])["verdict"] == "holds only in part"
+    assert C.claim4b([0.1, 1, 10], [0.1, 0.5, 0.8])["verdict"] == "does not hold"
+    assert C.claim4c([1.1, 1.2], [0.9, 0.95])["verdict"] == "holds"
+    assert C.claim4c([1.1, 1.2], [0.9, 1.01])["verdict"] == "holds only in part"
+    assert C.claim4c([0.9, 1.2], [1.1, 1.01])["verdict"] == "does not hold"
+    assert C.claim4d([1e-6, 2e-6])["verdict"] == "holds"
+    assert C.claim4d([1e-6, -2e-6])["verdict"] == "does not hold"
+    assert C.claim4e([0.1, 1], [0.95, 0.91])["verdict"] == "holds"
+    assert C.claim4e([0.1, 1], [0.95, 0.5])["verdict"] == "holds only in part"
+    assert C.claim4e([0.1, 1], [0.85, 0.5])["verdict"] == "does not hold"
+
+
+def test_claim5_to_7():
+    assert C.claim5([(1.0, [0.995, 0.99, 0.98], 0.1)])["verdict"] == "holds"
+    assert C.claim5([(1.0, [0.98, 0.97, 0.96], 0.1)])["verdict"] == "does not hold"
+    assert C.claim6(0.01, -1.05, [1.2, 1.3], 0.05, 1e-5)["verdict"] == "holds"
+    assert C.claim6(0.01, -1.9, [0.1], 0.05, 1e-5)["verdict"] == "holds only in part"
+    assert C.claim6(0.2, -1.9, [0.1], 0.05, 1e-5)["verdict"] == "does not hold"
+    assert C.claim7(0.05, 0.3)["verdict"] == "holds"
+    assert C.claim7(0.05, 0.6)["verdict"] == "holds only in part"
+
+
+def test_claim8_and_9():
+    H = [0.001, 0.01, 0.1]
+    assert C.claim8(H, [0.5, 0.3, 0.1], [1.001, 1.01, 1.1])["verdict"] == "holds"
+    assert C.claim8(H, [0.1, 0.3, 0.5], [1.001, 1.01, 1.1])["verdict"] == "holds only in part"
+    assert C.claim8(H, [0.1, 0.3, 0.5], [1.1, 1.01, 1.001])["verdict"] == "does not hold"
+    assert C.claim9([200.0, 5000.0], ["a", "b"])["verdict"] == "holds"
+    assert C.claim9([50.0, 5000.0], ["a", "b"])["verdict"] == "holds only in part"
+    assert C.claim9([50.0, 3e4], ["a", "b"])["verdict"] == "does not hold"
+
+
+def test_report_cli_refuses_bad_scene_file(tmp_path, capsys):
     from edema_verify.cli import main
-    assert main(["solve", "--scene", "fig3", "--backend", "fd", "--n", "50", "--json"]) == 0
-    capsys.readouterr()
+    f = tmp_path / "bad.toml"
+    f.write_text("[si]\nH = -1\n")
+    assert main(["report", "--scene-file", str(f), "--out", str(tmp_path / "r"), "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "H" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()

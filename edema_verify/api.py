@@ -90,8 +90,12 @@ def backend_class(name: str):
     return type(get_backend(name))
 
 
-def get_backend(name: str, **config):
-    """The (cached) backend instance for a built-in name, an entry-point name or a spec."""
+def get_backend(name, **config):
+    """The (cached) backend instance for a built-in name, an entry-point name or a spec (a
+    Backend instance is returned as it is)."""
+    from .backends.base import Backend
+    if isinstance(name, Backend):
+        return name
     if not isinstance(name, str) or not name:
         raise ValidationError(f"backend must be a name or 'package.module:Class', got {name!r}")
     key = (name, tuple(sorted(config.items())))

@@ -36,10 +36,11 @@ SHAPES_QUICK = ((1.0, 0.2, 0.1), (30.0, 0.02, 0.1), (1.0, 0.5, None))
 PROBE = np.linspace(0.0, 1.0, 4001)
 
 
-def stress_cases(quick=False):
-    """Case dicts: kinematics, Lp_damaged, Lp_healthy, gamma, Y, R_damage."""
+def stress_cases(quick=False, kinematics=None):
+    """Case dicts: kinematics, Lp_damaged, Lp_healthy, gamma, Y, R_damage (``kinematics``: the
+    ones to sweep; default finite only when quick, both otherwise)."""
     lps, gs, shapes = (LP_QUICK, GAMMA_QUICK, SHAPES_QUICK) if quick else (LP_FULL, GAMMA_FULL, SHAPES_FULL)
-    kins = ("finite",) if quick else ("finite", "small")
+    kins = tuple(kinematics) if kinematics else (("finite",) if quick else ("finite", "small"))
     return [{"kinematics": k, "Lp_damaged": lp, "Lp_healthy": lp if lh is None else lh, "gamma": g, "Y": Y,
              "R_damage": rd} for k, lp, g, (Y, rd, lh) in product(kins, lps, gs, shapes)]
 
@@ -171,6 +172,7 @@ def stress_scene(sc, backends, tol=TOL, budget=5.0, base=None):
     rows = []
     for backend in backends:
         row, s = _outcome(sc, backend, tol, budget)
+        backend = getattr(backend, "name", backend)
         row = {**base, "backend": backend, **row}
         if s is not None:
             try:
@@ -188,12 +190,12 @@ def stress_scene(sc, backends, tol=TOL, budget=5.0, base=None):
     return rows
 
 
-def run_stress(executor=None, quick=False, backends=None, tol=TOL, progress=False):
+def run_stress(executor=None, quick=False, backends=None, tol=TOL, progress=False, kinematics=None):
     """Rows for every (case, backend); the sweep runs a case per task through ``executor.map``."""
     import sys
     from .api import backend_names
     backends = list(backends or backend_names())
-    cases = stress_cases(quick)
+    cases = stress_cases(quick, kinematics)
     mapper = map if executor is None else executor.map
     out, t0 = [], time.perf_counter()
     for i, rows in enumerate(mapper(stress_case, cases, [backends] * len(cases), [tol] * len(cases))):

@@ -144,7 +144,7 @@ def convergence_study(backend_name: str, case_name, *, n0=None, levels=None) -> 
         times.append(time.perf_counter() - t0)
         h.append(1.0 / (base * 2 ** L))
         _errors_into(errors, sol.eval(PROBE, DYNAMIC_TIMES) if dynamic else sol.eval(PROBE), exact, norms)
-    st = Study(backend=backend_name, case=case_name, h=h, errors=errors, times=times,
+    st = Study(backend=be.name, case=case_name, h=h, errors=errors, times=times,
                expected={nm: be.orders.get(nm) for nm in norms}, kind=kind,
                expected_by_field={(f, nm): declared[f].get(nm) for f in ("p", "u") for nm in norms})
     for key, errs in errors.items():
@@ -168,6 +168,7 @@ def supported_pairs(backends=None):
     pairs = []
     for b in backends or backend_names():
         be = get_backend(b)
+        b = b if isinstance(b, str) else be
         pairs += [(b, name) for name in cases.names()
                   if (cases.case_kinematics(name), "steady") in be.serves]
         if ("small", "dynamic") in be.serves:

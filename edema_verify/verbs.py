@@ -43,6 +43,16 @@ def register(sub):
     add_scene_arguments(m, default="fig3")
     m.add_argument("--tol", type=float, default=1e-8)
     _verb(sub, "backends", "every registered backend, what it serves and its declared orders", _backends)
+    k = _verb(sub, "check", "grade a result file (CSV or JSON, from any language) against a certified reference",
+              _check)
+    k.add_argument("file")
+    k.add_argument("--tol", type=float, default=1e-6)
+    _verb(sub, "references", "write the certified benchmark set (values, error bars, forcings as code)",
+          _references, out="edema-references", quick=True)
+    q = _verb(sub, "conformance", "run the conformance kit on a backend (a plug-in's or a built-in)", _conformance,
+              backend=True)
+    q.add_argument("--full", action="store_true", help="full samples (default: quick)")
+    q.add_argument("--check", action="append", help="run only this check (repeatable)")
 
 
 def _backends_arg(args):
@@ -199,3 +209,40 @@ def _backends(args):
         orders = ", ".join(f"{k} {v:g}" for k, v in r["orders"].items()) or r["convergence"]
         print(f"{r['name']:<14} {r['source']:<22} serves {'; '.join(r['serves'])}; orders {orders}")
     return 0
+
+
+def _check(args):
+    import math
+    from .conformance.resultfiles import grade, grade_markdown
+    from .jsonio import jsonable
+    if not (args.tol > 0 and math.isfinite(args.tol)):
+        raise ValidationError(f"--tol must be finite and > 0, got {args.tol}")
+    g = grade(args.file, args.tol)
+    print(json.dumps(jsonable(g)) if args.json else grade_markdown(g))
+    return 0 if g["passed"] else 1
+
+
+def _references(args):
+    from .conformance.references import write_references
+    files = write_references(args.out, quick=args.quick, log=lambda m: print(f"[references] {m}", file=sys.stderr,
+                                                                              flush=True))
+    print(json.dumps(files) if args.json else "\n".join(files))
+    return 0
+
+
+def _conformance(args):
+    from .conformance import check_backend
+    from .jsonio import jsonable
+    if not args.backend:
+        raise ValidationError("conformance needs --backend NAME or package.module:Class")
+    worst = 0
+    for b in args.backend:
+        rep = check_backend(b, checks=args.check, quick=not args.full,
+                            log=lambda m: print(f"[conformance {b}] {m}", file=sys.stderr, flush=True))
+        if args.json:
+            print(json.dumps(jsonable({"backend": rep.backend, "ok": rep.ok, "counts": rep.counts(),
+                                       "results": [r.__dict__ for r in rep.results]})))
+        else:
+            print(rep.table())
+        worst = max(worst, 0 if rep.ok else 1)
+    return worst

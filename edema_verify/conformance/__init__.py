@@ -1,0 +1,141 @@
+"""The conformance kit: grade any backend (yours included) by the checks the suite's own pass.
+
+>>> from edema_verify.conformance import check_backend        # doctest: +SKIP
+>>> report = check_backend("fd")                              # doctest: +SKIP
+>>> print(report.summary_line())                              # doctest: +SKIP
+edema-verify conformance: fd: 9 checks, 9 passed, 0 failed, 0 skipped, 0 expected failures
+
+:func:`check_backend` runs every check of :data:`~edema_verify.conformance.checks.CHECKS`
+that applies and returns pass/fail per check with a one-line reason, in the manner of
+scikit-learn's ``check_estimator``. A check is skipped only when the backend's
+``serves`` excludes what it needs; a backend may declare an expected failure with a
+reason (``Backend.expected_failures = {check: reason}``), which is printed; an expected
+failure that passes is reported as a failure (the declaration is stale). Nothing turns
+the kit green by skipping: a backend that serves nothing fails ``honours_serves``.
+
+In a test module::
+
+    from edema_verify.conformance import parametrize_checks
+
+    @parametrize_checks("mypkg.solver:MyBackend")
+    def test_edema_conformance(check):
+        check()
+
+or, with the pytest plugin (installed with edema-verify), ``pytest --edema-backend
+mypkg.solver:MyBackend`` (add ``-m convergence`` or ``-m properties`` for those
+suites alone; ``--junitxml=report.xml`` for CI).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from .checks import CHECKS, CheckFailed, NotApplicable
+
+__all__ = ["check_backend", "CheckResult", "KitReport", "parametrize_checks", "run_check", "CHECKS",
+           "MARKERS"]
+
+#: the pytest marker of each check (so ``-m convergence`` / ``-m properties`` select them)
+MARKERS = {"manufactured_convergence": "convergence", "dynamic_convergence": "convergence",
+           "properties": "properties", "stiff_sweep": "slow"}
+
+
+@dataclass
+class CheckResult:
+    name: str
+    status: str            # passed | failed | skipped | xfail | xpass
+    reason: str
+    seconds: float = 0.0
+
+
+@dataclass
+class KitReport:
+    backend: str
+    results: list = field(default_factory=list)
+
+    def counts(self) -> dict:
+        c = {s: 0 for s in ("passed", "failed", "skipped", "xfail", "xpass")}
+        for r in self.results:
+            c[r.status] += 1
+        return c
+
+    @property
+    def ok(self) -> bool:
+        c = self.counts()
+        return c["failed"] == 0 and c["xpass"] == 0 and c["passed"] > 0
+
+    def summary_line(self) -> str:
+        c = self.counts()
+        return (f"edema-verify conformance: {self.backend}: {len(self.results)} checks, {c['passed']} passed, "
+                f"{c['failed'] + c['xpass']} failed, {c['skipped']} skipped, {c['xfail']} expected failures"
+                f" -> {'PASS' if self.ok else 'FAIL'}")
+
+    def table(self) -> str:
+        lines = [f"{r.name:<26} {r.status.upper():<8} {r.seconds:7.1f} s  {r.reason}" for r in self.results]
+        return "\n".join(lines + [self.summary_line()])
+
+
+def _backend(spec):
+    from ..api import get_backend
+    return get_backend(spec)
+
+
+def run_check(be, name, quick=True) -> CheckResult:
+    """One check on a backend instance, as a :class:`CheckResult`."""
+    expected = dict(getattr(be, "expected_failures", {}) or {})
+    t0 = time.perf_counter()
+    try:
+        info = CHECKS[name](be, quick=quick)
+        status, reason = "passed", info or "ok"
+    except NotApplicable as exc:
+        status, reason = "skipped", f"not applicable: {exc}"
+    except (CheckFailed, AssertionError) as exc:
+        status, reason = "failed", " ".join(str(exc).split())[:300]
+    except Exception as exc:            # a crash inside the backend is a failed check, with its type
+        status, reason = "failed", f"{type(exc).__name__}: {' '.join(str(exc).split())[:260]}"
+    if name in expected:
+        if status == "failed":
+            status, reason = "xfail", f"expected failure: {expected[name]} ({reason})"
+        elif status == "passed":
+            status, reason = "xpass", f"declared as an expected failure ({expected[name]}) but it passed"
+    return CheckResult(name, status, reason, time.perf_counter() - t0)
+
+
+def check_backend(backend, checks=None, quick=True, log=None) -> KitReport:
+    """Run every applicable check (or those named in ``checks``) on a backend (name, spec or
+    instance). ``quick`` uses smaller samples and the quick stiff grid."""
+    be = _backend(backend)
+    names = list(checks or CHECKS)
+    bad = [n for n in names if n not in CHECKS]
+    if bad:
+        from ..errors import ValidationError
+        raise ValidationError(f"unknown check {bad[0]!r}; checks: {', '.join(CHECKS)}")
+    rep = KitReport(backend if isinstance(backend, str) else be.name)
+    for name in names:
+        if log:
+            log(f"check {name}")
+        rep.results.append(run_check(be, name, quick))
+    return rep
+
+
+def parametrize_checks(backend, checks=None, quick=True):
+    """A pytest decorator parametrizing a test over the kit's checks for ``backend``: the test
+    receives ``check`` and calls it; failures fail, inapplicable checks skip, expected
+    failures xfail (strictly: an expected failure that passes fails)."""
+    import pytest
+
+    def make(name):
+        def check():
+            r = run_check(_backend(backend), name, quick)
+            if r.status == "skipped":
+                pytest.skip(r.reason)
+            if r.status == "xfail":
+                pytest.xfail(r.reason)
+            if r.status in ("failed", "xpass"):
+                pytest.fail(f"{name}: {r.reason}", pytrace=False)
+        check.__name__ = name
+        return check
+    names = list(checks or CHECKS)
+    params = [pytest.param(make(n), id=n, marks=[getattr(pytest.mark, MARKERS[n])] if n in MARKERS else [])
+              for n in names]
+    return pytest.mark.parametrize("check", params)

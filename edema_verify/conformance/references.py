@@ -1,0 +1,160 @@
+"""``edema-verify references --out DIR``: the certified benchmark set as data (in the manner of
+the NAFEMS benchmark tables): reference values at stated points with error bars.
+
+* ``named/``: fig3 (finite and small strain, Γ̄ = 0.01 … 100 and ∞) and table2, steady:
+  every ``at`` field at the stated R, the periphery maxima and the outflow;
+  fig5 (Lp̄ = 0.01, 1, 100): p(0, t), e(0, t) at stated t and t_ss (Laplace-space exact);
+* ``stiff/``: the quick stiff/extreme grid;
+* ``manufactured/``: each case's exact fields at the stated points, and its forcing as
+  code to paste into another solver (C, Octave/Matlab, Python; sympy printers, common
+  subexpressions shared) and as LaTeX.
+
+Every value file is JSON (and CSV beside it); error bars are absolute (the certified
+relative estimate times the quantity's scale). ``index.json`` lists every file.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+
+import numpy as np
+
+__all__ = ["write_references", "forcing_code", "POINTS"]
+
+POINTS = np.array([0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 1.0])
+
+
+def _steady_entry(scene, label, points):
+    from ..api import solve
+    from ..errors import ConvergenceError
+    from ..jsonio import jsonable
+    from ..quantities import AT_KEYS, steady_quantities
+    try:
+        sol = solve(scene, "spectral", tol=1e-10)
+        source = "spectral, tol 1e-10"
+    except ConvergenceError:
+        sol = solve(scene, "fem", tol=1e-9)
+        source = "fem P2, tol 1e-9"
+    if scene.kinematics == "small" and not scene.forced:
+        from ..exact import exact_solution
+        exact = exact_solution(scene)
+        q = steady_quantities(exact, np.unique(np.concatenate([points, np.linspace(0, 1, 2001)])))
+        F = exact.fields(points)
+        bars = {k: 1e-13 * q.scales[k] for k in q.scales}
+        source, per, out = "closed form", exact.periphery(), exact.outflow()
+    else:
+        q = steady_quantities(sol, np.unique(np.concatenate([points, np.linspace(0, 1, 2001)])))
+        F = sol.fields(points)
+        est = sol.error_estimate
+        bars = {k: est[k] * q.scales[k] for k in q.scales if k in est}
+        per, out = sol.periphery(), sol.outflow()
+    return jsonable({"name": label, "scene": scene.params(), "source": source, "R": points,
+                     "fields": {k: np.asarray(F[k]) for k in AT_KEYS},
+                     "error_bars": {k: bars[k] for k in AT_KEYS},
+                     "periphery": per, "periphery_error_bars": {k: bars[k] for k in per},
+                     "outflow": out, "outflow_error_bar": bars["outflow"]})
+
+
+def forcing_code(case) -> dict:
+    """The forcing of a manufactured case as C, Octave/Matlab, Python and LaTeX (sympy printers)."""
+    import sympy as sp
+    from ..manufactured import symbolic
+    sc = case.scene
+    q, b, _ = symbolic.forcing_expressions(case.u, case.p, sc.kinematics, sc.lam, sc.mu, sc.Y)
+    out = {}
+    for name, expr in (("mass_source_q", q), ("body_force_b", b), ("u_exact", case.u), ("p_exact", case.p)):
+        subs, (red,) = sp.cse([sp.nsimplify(expr, rational=False)])
+        out[name] = {
+            "c": "\n".join([f"double {s} = {sp.ccode(v)};" for s, v in subs] + [f"double {name} = {sp.ccode(red)};"]),
+            "octave": "\n".join([f"{s} = {sp.octave_code(v)};" for s, v in subs] + [f"{name} = {sp.octave_code(red)};"]),
+            "python": "\n".join([f"{s} = {sp.pycode(v)}" for s, v in subs] + [f"{name} = {sp.pycode(red)}"]),
+            "latex": sp.latex(expr)}
+    return out
+
+
+def _write(path_noext, entry, files, root):
+    with open(path_noext + ".json", "w") as fh:
+        json.dump(entry, fh)
+    with open(path_noext + ".csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        fields = list(entry["fields"])
+        w.writerow(["R"] + fields + [f"{k}_err" for k in fields])
+        for i, R in enumerate(entry["R"]):
+            w.writerow([R] + [entry["fields"][k][i] for k in fields] + [entry["error_bars"][k] for k in fields])
+    files += [os.path.relpath(path_noext + ext, root) for ext in (".json", ".csv")]
+
+
+def write_references(out, quick=False, log=None):
+    """Write the benchmark set into ``out`` (atomically); returns the list of files."""
+    from ..errors import ConvergenceError
+    from ..exact import LaplaceReference
+    from ..jsonio import jsonable
+    from ..manufactured import cases
+    from ..output import atomic_directory
+    from ..scene import named_scene
+    from ..scenefile import resolve_scene
+    from ..stress import _scene, stress_cases
+    files = []
+    with atomic_directory(out, prefix=".references-") as tmp:
+        for d in ("named", "stiff", "manufactured"):
+            os.makedirs(os.path.join(tmp, d))
+        named = [(f"fig3_{k}_gamma_{g}", named_scene("fig3", kinematics=k, gamma=g))
+                 for k in ("finite", "small") for g in ("0.01", "0.1", "1", "10", "100", "inf")]
+        named.append(("table2", resolve_scene("table2").scene))
+        for label, sc in (named[::3] if quick else named):
+            if log:
+                log(f"references: {label}")
+            pts = np.unique(np.concatenate([POINTS, sc.bounds]))
+            _write(os.path.join(tmp, "named", label), _steady_entry(sc, label, pts), files, tmp)
+        for Lp in ((1.0,) if quick else (0.01, 1.0, 100.0)):
+            ref = LaplaceReference(Lp)
+            t = np.array([1e-3, 1e-2, 0.1, 0.5, 1.0, 2.0])
+            entry = jsonable({"name": f"fig5_Lp_{Lp:g}", "scene": named_scene("fig5", Lp=Lp).params(),
+                              "source": "Laplace-space exact (Talbot inversion, 30 digits)", "t": t,
+                              "p0": ref.p0(t), "e0": ref.e0(t), "t_ss": ref.t_ss(),
+                              "error_bars": {"p0": 1e-12, "e0": 1e-12, "t_ss": 1e-10}})
+            path = os.path.join(tmp, "named", f"fig5_Lp_{Lp:g}.json")
+            with open(path, "w") as fh:
+                json.dump(entry, fh)
+            files.append(os.path.relpath(path, tmp))
+        for i, case in enumerate(stress_cases(quick=True)[:: 4 if quick else 1]):
+            sc = _scene(case)
+            label = f"stiff_{i:03d}"
+            if log and i % 10 == 0:
+                log(f"references: stiff case {i}")
+            try:
+                entry = _steady_entry(sc, label, np.unique(np.concatenate([POINTS, sc.bounds])))
+            except ConvergenceError as exc:
+                entry = jsonable({"name": label, "scene": sc.params(), "source": None,
+                                  "note": f"no certified reference: {exc}"})
+                with open(os.path.join(tmp, "stiff", label + ".json"), "w") as fh:
+                    json.dump(entry, fh)
+                files.append(f"stiff/{label}.json")
+                continue
+            _write(os.path.join(tmp, "stiff", label), entry, files, tmp)
+        for name in cases.names():
+            c = cases.case(name)
+            if log:
+                log(f"references: manufactured {name}")
+            e = c.exact(POINTS)
+            entry = jsonable({"name": name, "scene": c.scene.params(), "boundary": {"u_outer": c.scene.f.u_outer,
+                              "p_outer": c.scene.f.p_outer}, "R": POINTS,
+                              "fields": {"u": e["u"], "p": e["p"], "du": e["du"], "dp": e["dp"]},
+                              "error_bars": {k: 0.0 for k in ("u", "p", "du", "dp")},
+                              "source": "manufactured (exact by construction)"})
+            _write(os.path.join(tmp, "manufactured", name), entry, files, tmp)
+            code = forcing_code(c)
+            for lang, ext in (("c", "c"), ("octave", "m"), ("python", "py"), ("latex", "tex")):
+                path = os.path.join(tmp, "manufactured", f"{name}_forcing.{ext}")
+                with open(path, "w") as fh:
+                    for k, v in code.items():
+                        fh.write(("% " if ext in ("m", "tex") else "# " if ext == "py" else "// ") + k + "\n")
+                        fh.write(v[lang] + "\n\n")
+                files.append(os.path.relpath(path, tmp))
+        with open(os.path.join(tmp, "index.json"), "w") as fh:
+            json.dump({"files": sorted(files), "format": "edema-verify-references/1",
+                       "note": "error bars are absolute; fields are dimensionless (MODEL.md)"}, fh, indent=1)
+        files.append("index.json")
+    return sorted(files)

@@ -1,0 +1,208 @@
+"""The conformance kit, proven by outsiders: a third-party backend installed as a plug-in passes
+it, deliberately broken backends are each caught by a named check, and result files written
+without Python are graded."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+HERE = os.path.dirname(__file__)
+OUTSIDER = os.path.join(HERE, "outsider")
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+@pytest.fixture(scope="module")
+def outsider_site(tmp_path_factory):
+    """tests/outsider installed (pip, no dependencies) into a site directory on sys.path: its
+    entry point ``edema_verify.backends: outsider`` is then visible like any installed plug-in."""
+    import importlib
+    site = str(tmp_path_factory.mktemp("site"))
+    p = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--quiet", "--target", site, OUTSIDER],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    sys.path.insert(0, site)
+    importlib.invalidate_caches()
+    yield site
+    sys.path.remove(site)
+
+
+def test_outsider_plug_in_passes_the_kit(outsider_site, capsys):
+    from edema_verify.api import backend_names, get_backend
+    from edema_verify.conformance import check_backend
+    assert "outsider" in backend_names()
+    assert type(get_backend("outsider")).__module__ == "outsider_backend"
+    rep = check_backend("outsider")
+    print(rep.table())
+    assert rep.ok, rep.table()
+    c = rep.counts()
+    assert c["passed"] >= 7 and c["failed"] == 0 and c["skipped"] == 2          # the two dynamic checks: not served
+    assert "9 checks" in rep.summary_line() and "PASS" in rep.summary_line()
+
+
+def test_plug_in_appears_everywhere(outsider_site, capsys, tmp_path):
+    from edema_verify.cli import main
+    from edema_verify.studies import supported_pairs
+    assert main(["backends"]) == 0
+    assert "outsider" in capsys.readouterr().out
+    assert main(["compare", "--scene", "fig3", "--set", "kinematics=small", "--backend", "outsider",
+                 "--backend", "fd", "--tol", "1e-6", "--json"]) == 0
+    pairs = json.loads(capsys.readouterr().out)["pairs"]
+    assert {("outsider", "fd"), ("outsider", "exact")} <= {(r["a"], r["b"]) for r in pairs}
+    assert ("outsider", "small-smooth") in supported_pairs(["outsider"])
+    from edema_verify.stress import run_stress, summarise
+    rows = run_stress(None, quick=True, backends=["outsider"], kinematics=["small"])
+    assert summarise(rows)["outsider"]["silent wrong"] == 0
+    from concurrent.futures import ThreadPoolExecutor
+    from edema_verify.report import build_report
+    from edema_verify.scenefile import resolve_scene
+    with ThreadPoolExecutor(2) as ex:
+        s = build_report(str(tmp_path / "rep"), quick=True, backends=["outsider", "fd"], executor=ex,
+                         spec=resolve_scene("fig3", settings={"kinematics": "small", "gamma": "inf"}))
+    assert "outsider" in (tmp_path / "rep" / "report.md").read_text() and "exact" in s["sections"]
+
+
+def test_pytest_plugin_runs_the_suites_on_the_outsider(outsider_site, tmp_path):
+    env = dict(os.environ, PYTHONPATH=outsider_site + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    junit = tmp_path / "kit.xml"
+    p = subprocess.run([sys.executable, "-m", "pytest", "-m", "convergence or properties", "--edema-backend",
+                        "outsider", "-p", "no:cacheprovider", "-q", f"--junitxml={junit}"],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    assert "edema-verify conformance: outsider:" in p.stdout and "-> PASS" in p.stdout
+    assert junit.exists() and "test_edema_conformance" in junit.read_text()
+
+
+BROKEN = [("RobinSignFlipped", "exact_small_strain"), ("FirstOrderCentre", "manufactured_convergence"),
+          ("SmearedInterface", "exact_small_strain"), ("ClaimsConvergence", "manufactured_convergence")]
+
+
+@pytest.mark.parametrize("cls, check", BROKEN)
+def test_broken_backends_are_caught_by_a_named_check(outsider_site, cls, check):
+    from edema_verify.conformance import run_check
+    from edema_verify.api import get_backend
+    sys.path.insert(0, HERE)
+    try:
+        r = run_check(get_backend(f"broken_backends:{cls}"), check)
+    finally:
+        sys.path.remove(HERE)
+    assert r.status == "failed" and r.reason, (cls, r)
+
+
+def test_expected_failures_are_declared_printed_and_strict(outsider_site):
+    from edema_verify.conformance import check_backend
+    sys.path.insert(0, HERE)
+    try:
+        from broken_backends import RobinSignFlipped
+
+        class Declared(RobinSignFlipped):
+            expected_failures = {"exact_small_strain": "the Robin sign is flipped on purpose",
+                                 "rejects_bad_input": "(stale: this one passes)"}
+        rep = check_backend(Declared(), checks=["exact_small_strain", "rejects_bad_input"])
+    finally:
+        sys.path.remove(HERE)
+    st = {r.name: r for r in rep.results}
+    assert st["exact_small_strain"].status == "xfail" and "flipped on purpose" in st["exact_small_strain"].reason
+    assert st["rejects_bad_input"].status == "xpass" and not rep.ok          # cannot be turned green
+
+
+def test_builtin_backend_passes_the_quick_checks():
+    from edema_verify.conformance import check_backend
+    rep = check_backend("spectral", checks=["rejects_bad_input", "honours_serves", "exact_small_strain",
+                                            "agrees_with_spectral", "dynamic_convergence"])
+    assert rep.ok, rep.table()
+    assert rep.counts()["skipped"] == 1                         # spectral serves no dynamic scene
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend", ["fd", "fem", "fem-p1", "collocation", "spectral"])
+def test_builtin_backends_pass_the_whole_kit(backend):
+    from edema_verify.conformance import check_backend
+    rep = check_backend(backend)
+    print(rep.table())
+    assert rep.ok, rep.table()
+
+
+# ---- result files from any language ----------------------------------------------------
+def _awk(tmp_path, n=40):
+    out = subprocess.run(["awk", "-v", f"n={n}", "-v", "Lp=4", "-f", os.path.join(HERE, "data", "closed_form.awk")],
+                         capture_output=True, text=True, check=True).stdout
+    f = tmp_path / "awk.csv"
+    f.write_text(out)
+    return f
+
+
+def test_csv_written_by_awk_is_graded_pass_and_a_perturbed_field_fails(tmp_path, capsys):
+    from edema_verify.cli import main
+    f = _awk(tmp_path)
+    assert main(["check", str(f)]) == 0
+    assert "PASS" in capsys.readouterr().out
+    lines = f.read_text().splitlines()
+    head = next(i for i, l in enumerate(lines) if l.startswith("resolution"))
+    row = lines[head + 21].split(",")                    # R = 0.5: perturb u by 1e-4 of its scale
+    row[3] = repr(float(row[3]) + 1e-4 * 0.0295)
+    lines[head + 21] = ",".join(row)
+    bad = tmp_path / "perturbed.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    assert main(["check", str(bad)]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL: u at R = 0.5" in out and "p at" not in out.split("FAIL:")[1]
+
+
+@pytest.mark.parametrize("text, words", [
+    ("# kinematics = small\nresolution,R,pp\n1,0,1\n", ["unknown column 'pp'"]),
+    ("# kinematics = small\nresolution,R,p\n1,0,1,2\n", ["line 3", "3 values for 3 columns"][:1] + ["4 values"]),
+    ("# kinematics = small\nresolution,R,p\n1,0,x\n", ["line 3", "not a number"]),
+    ("# kinematics = small\nresolution,R,p\n1,1.5,1\n", ["line 3", "outside [0, 1]"]),
+    ("# bogus = 1\nresolution,R,p\n1,0,1\n", ["line 1", "unknown key 'bogus'"]),
+    ("# kinematics = small\n", ["no header"]),
+    ('{"format": "edema-verify-result/1", "scene": {}}', ["'results' missing"]),
+    ('{"format": "x", "scene": {}, "results": []}', ["'format'"]),
+    ('{"format": "edema-verify-result/1", "scene": {"kinematics": "small"}, "results": [{"resolution": 2, '
+     '"R": [0, 1], "fields": {"p": [1]}}]}', ["fields.p"]),
+])
+def test_malformed_result_files_exit_2_naming_the_key_or_line(tmp_path, capsys, text, words):
+    from edema_verify.cli import main
+    f = tmp_path / ("bad.json" if text.startswith("{") else "bad.csv")
+    f.write_text(text)
+    assert main(["check", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    for w in words:
+        assert w in err, (w, err)
+
+
+def test_several_resolutions_give_observed_orders(tmp_path):
+    from edema_verify.api import solve
+    from edema_verify.conformance.resultfiles import FORMAT, grade
+    from edema_verify.scene import named_scene
+    sc = named_scene("fig3", kinematics="small")
+    R = np.linspace(0, 1, 21)
+    results = []
+    for n in (50, 100, 200, 400):
+        F = solve(sc, "fd", n=n).fields(R)
+        results.append({"resolution": n, "R": R.tolist(), "fields": {k: F[k].tolist() for k in ("p", "u", "J")}})
+    f = tmp_path / "fd.json"
+    f.write_text(json.dumps({"format": FORMAT, "solver": "fd", "scene": {"preset": "fig3", "kinematics": "small"},
+                             "results": results}))
+    g = grade(str(f), tol=1e-4)
+    assert g["passed"] and g["finest"] == 400
+    for k in ("p", "u", "J"):
+        assert abs(g["orders"][k] - 2.0) < 0.2, g["orders"]
+
+
+def test_references_verb_writes_the_benchmark_set(tmp_path, capsys):
+    from edema_verify.cli import main
+    out = tmp_path / "refs"
+    assert main(["references", "--quick", "--out", str(out), "--json"]) == 0
+    files = json.loads(capsys.readouterr().out)
+    assert "index.json" in files and any(f.startswith("named/fig3_") for f in files)
+    assert any(f.startswith("stiff/") for f in files) and "manufactured/small-smooth_forcing.c" in files
+    c = (out / "manufactured" / "small-smooth_forcing.c").read_text()
+    assert "double mass_source_q" in c and "cos(" in c
+    first = next(f for f in files if f.startswith("named/fig3_") and f.endswith(".json"))
+    e = json.loads((out / first).read_text())
+    assert set(e["error_bars"]) >= {"p", "u", "J", "strain_r"} and len(e["R"]) == len(e["fields"]["p"])

@@ -4,9 +4,10 @@ A backend is a subclass of :class:`Backend`. It must
 
 1. set ``name`` (its registry key), ``serves`` (the set of (kinematics, regime)
    pairs it can solve: ``("finite" | "small", "steady" | "dynamic")``) and
-   ``orders`` (its convergence orders per norm, ``{"max": p, "L2": p, "H1": p}``;
-   ``{}`` with ``convergence = "exponential"`` for a method converging
-   geometrically in N);
+   ``orders`` (its convergence orders per norm, ``{"max": p, "L2": p, "H1": p}``, each
+   a number or a range ``(lo, hi)`` for a rate that lies between two orders over the
+   refinements studied; ``{}`` with ``convergence = "exponential"`` for a method
+   converging geometrically in N);
 2. implement ``_solve(scene, n, level=0, guess=None, **options)`` for a fixed
    resolution: ``n`` base cells (elements, intervals, points per piece) refined
    ``2**level`` times, successive levels nested; ``guess`` is a coarser Solution to

@@ -180,8 +180,9 @@ class FEMBackend(Backend):
         self.degree = degree
         self.name = "fem" if degree == 2 else "fem-p1"
         # P1's max-norm rate is pre-asymptotic (≈1.8 at 640 elements) so only P2 declares it;
-        # "H1" is the error of the recovered derivative: O(h^{k+1}), like the values
-        self.orders = {"L2": degree + 1.0, "H1": degree + 1.0}
+        # "H1" is the error of the recovered derivative: O(h^{k+1}) like the values, plus the patch
+        # fit's O(h^{k+2}) (P2 still shows 3.1–3.2 at 640 elements): declared as the range (k+1, k+2)
+        self.orders = {"L2": degree + 1.0, "H1": (degree + 1.0, degree + 2.0)}
         if degree == 2:
             self.orders["max"] = 3.0
         self.certify_order = degree + 1.0

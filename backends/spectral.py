@@ -115,10 +115,11 @@ class _Piece:
         return np.array([cheb_coefficients(v) for v in vals]).T
 
     def evaluate(self, coef, R):
-        """The interpolants with coefficients ``coef`` (N+1, k) at R (Clenshaw), shape (k, len(R))."""
-        from numpy.polynomial.chebyshev import chebval
+        """The interpolants with coefficients ``coef`` (N+1, k) at R, shape (k, len(R)):
+        T_j(x) = cos(j arccos x), all j at once, then one matrix product."""
         x = np.clip(2.0 * (R - self.a) / (self.b - self.a) - 1.0, -1.0, 1.0)
-        return chebval(x, coef)
+        T = np.cos(np.arccos(x)[:, None] * np.arange(coef.shape[0])[None, :])
+        return (T @ coef).T
 
 
 class SpectralSystem:
@@ -335,7 +336,8 @@ class SpectralBackend(Backend):
     default_n = 32
     tol_n = 12
     options = {"xtol": "Newton step tolerance", "ftol": "Newton backward-error tolerance",
-               "maxiter": "Newton iteration cap", "n0": "--tol: the first N"}
+               "maxiter": "Newton iteration cap", "n0": "--tol: the first N",
+               "start": "--tol: a nearby answer (any Solution) to start the first Newton from"}
     refinement = [4, 6, 8, 10, 12, 14, 16, 20, 24]
     tolerances = [1e-4, 1e-6, 1e-8, 1e-10, 1e-12]
     fixed = [6, 8, 10, 12, 16, 20]
@@ -391,7 +393,7 @@ class SpectralBackend(Backend):
         other = replace(sol, interpolant=sysm.evaluator(x + dx))
         return relative_differences(steady_quantities(sol, P), steady_quantities(other, P))
 
-    def _solve_tol(self, scene, tol, n0=None, times=None, **newton_opts):
+    def _solve_tol(self, scene, tol, n0=None, times=None, start=None, **newton_opts):
         """Grow N (×1.5) and compare successive answers in every reported quantity.
         With c_k the change from N_{k−1} to N_k (≈ the error of N_{k−1}) and
         r = c_k/c_{k−1} the observed decay over the last N_{k−1} − N_{k−2} points (the
@@ -409,7 +411,7 @@ class SpectralBackend(Backend):
         while True:
             prev = sols[-1] if sols else None
             try:
-                sol = self._solve_points(scene, N, guess=prev, **newton_opts)
+                sol = self._solve_points(scene, N, guess=prev if prev is not None else start, **newton_opts)
             except ConvergenceError:
                 # an under-resolved polynomial can have no nearby discrete solution: refine
                 # (cold start) until one converges, then carry on from there

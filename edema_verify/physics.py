@@ -131,7 +131,7 @@ def derived(R, u, du, p, lam, mu, kinematics):
             "compressive_stress_r": p - srr, "compressive_stress_t": p - stt}
 
 
-def periphery_maxima(fields_at, R_lo: float, R_hi: float = 1.0, samples: int = 2001, zooms: int = 4,
+def periphery_maxima(fields_at, R_lo: float, R_hi: float = 1.0, samples: int = 801, zooms: int = 7,
                      points: int = 41) -> dict:
     """Fig 4 maxima over the periphery R_lo < R ≤ R_hi (the value at R_lo is the limit from the right).
 

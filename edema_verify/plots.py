@@ -34,8 +34,9 @@ def convergence_plot(st, path):
             ax.semilogy([1.0 / h for h in st.h], errs, "o-",
                         label=f"{fld} {norm}: {o:.2f} decades/point" if o is not None else f"{fld} {norm}")
         else:
+            from .studies import order_text
             exp = st.expected_order(fld, norm)
-            ax.loglog(st.h, errs, "o-", label=f"{fld} {norm}: {o:.2f} (expect {exp:g})"
+            ax.loglog(st.h, errs, "o-", label=f"{fld} {norm}: {o:.2f} (expect {order_text(exp)})"
                       if o is not None and exp is not None else f"{fld} {norm}")
     ax.set_xlabel("N (Chebyshev points per piece)" if expo else "h (1 / cells per unit length)")
     ax.set_ylabel("error")

@@ -67,8 +67,18 @@ def _scales(fields, scalars):
 
 
 def steady_quantities(sol, R) -> Quantities:
-    """Fields at R, periphery maxima and outflow of a steady answer."""
-    F = sol.fields(np.asarray(R, dtype=float))
+    """Fields at R, periphery maxima and outflow of a steady answer (memoised on the answer per R)."""
+    R = np.asarray(R, dtype=float)
+    cache = sol.__dict__.setdefault("_quantities", {})
+    key = hash(R.tobytes())
+    if key in cache:
+        return cache[key]
+    cache[key] = q = _steady(sol, R)
+    return q
+
+
+def _steady(sol, R) -> Quantities:
+    F = sol.fields(R)
     fields = {k: np.asarray(F[k]) for k in _SCALE_FIELDS}
     scalars = dict(sol.periphery())
     scalars["outflow"] = float(sol.outflow())

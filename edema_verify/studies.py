@@ -25,7 +25,7 @@ import numpy as np
 from .norms import field_scale, fit_order, pairwise_orders, weighted_l2
 
 __all__ = ["Study", "convergence_study", "select_asymptotic", "resolutions", "exponential_rate",
-           "supported_pairs", "time_convergence_study", "TimeStudy", "convergence_markdown"]
+           "supported_pairs", "time_convergence_study", "TimeStudy", "convergence_markdown", "order_text", "order_matches"]
 
 PROBE = np.linspace(0.0, 1.0, 20001)
 
@@ -77,6 +77,25 @@ class Study:
                          "points_used": len(self.used.get((fld, norm), [])),
                          "pairwise": self.pairwise.get((fld, norm)), "errors": errs})
         return rows
+
+
+def order_text(expected) -> str:
+    """A declared order as text: a number, a range (lo, hi), or 'exponential'."""
+    if expected is None or isinstance(expected, str):
+        return str(expected)
+    if isinstance(expected, (tuple, list)):
+        return f"{expected[0]:g}–{expected[1]:g}"
+    return f"{expected:g}"
+
+
+def order_matches(observed, expected, slack=0.15) -> bool:
+    """Is an observed order within ``slack`` of a declared one (a number, or a range (lo, hi)
+    for rates that lie between two orders before the asymptotic range)?"""
+    if observed is None:
+        return False
+    if isinstance(expected, (tuple, list)):
+        return expected[0] - slack <= observed <= expected[1]
+    return abs(observed - expected) <= slack
 
 
 def select_asymptotic(h, err, scale, tol=0.2):
@@ -181,7 +200,7 @@ def convergence_markdown(rows) -> str:
     lines = ["| backend | case | field | norm | expected | observed | points |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         obs = "—" if r["observed"] is None else f"{r['observed']:.3f}"
-        exp = r["expected"] if isinstance(r["expected"], str) or r["expected"] is None else f"{r['expected']:g}"
+        exp = order_text(r["expected"])
         if r["expected"] == "exponential" and r["observed"] is not None:
             obs += " decades/point"
         lines.append(f"| {r['backend']} | {r['case']} | {r['field']} | {r['norm']} | {exp} | {obs} | "

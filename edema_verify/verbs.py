@@ -53,6 +53,17 @@ def register(sub):
               backend=True)
     q.add_argument("--full", action="store_true", help="full samples (default: quick)")
     q.add_argument("--check", action="append", help="run only this check (repeatable)")
+    mp = _verb(sub, "map", "the damage map over Γ̄ × Lp̄_damaged × R_damage (resumable; any Executor or dask)",
+               _map, out="edema-map", backend=False)
+    add_scene_arguments(mp, default="fig3")
+    mp.add_argument("--gamma", required=True, help="LO:HI:N (log-spaced) and/or values, comma-separated; inf allowed")
+    mp.add_argument("--Lp-damaged", dest="lp", required=True, help="LO:HI:N (log-spaced) and/or values")
+    mp.add_argument("--R-damage", dest="rd", required=True, help="V[,V...] (or LO:HI:N, linear)")
+    mp.add_argument("--backend", default="spectral", help="backend (default spectral; fd is the fallback)")
+    mp.add_argument("--tol", type=float, default=1e-8)
+    mp.add_argument("--scheduler", help="'local' (a dask LocalCluster) or a dask scheduler ADDRESS")
+    mp.add_argument("--workers", type=int, help="workers (default: the machine's cores)")
+    mp.add_argument("--thresholds", help="stress=S,stretch=E (dimensionless; S in Pa as '120Pa' with an SI scene)")
 
 
 def _backends_arg(args):
@@ -161,9 +172,9 @@ def _compare(args):
 
 def _stress(args):
     import csv
-    from concurrent.futures import ProcessPoolExecutor
     from .jsonio import jsonable
     from .output import atomic_directory
+    from .parallel import process_pool
     from .stress import TOL, run_stress, stress_markdown, summarise
     backends = _backends_arg(args)
     tol = TOL if args.tol is None else args.tol
@@ -171,7 +182,7 @@ def _stress(args):
     print(f"[stress] sweep ({'quick' if args.quick else 'full'}) on {os.cpu_count()} processes", file=sys.stderr,
           flush=True)
     with atomic_directory(args.out, prefix=".stress-") as tmp:
-        with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as ex:
+        with process_pool() as ex:
             rows = run_stress(ex, quick=args.quick, backends=backends, tol=tol, progress=True)
         summary = summarise(rows)
         with open(os.path.join(tmp, "stress.json"), "w") as fh:
@@ -206,7 +217,8 @@ def _backends(args):
         print(json.dumps(jsonable(rows)))
         return 0
     for r in rows:
-        orders = ", ".join(f"{k} {v:g}" for k, v in r["orders"].items()) or r["convergence"]
+        from .studies import order_text
+        orders = ", ".join(f"{k} {order_text(v)}" for k, v in r["orders"].items()) or r["convergence"]
         print(f"{r['name']:<14} {r['source']:<22} serves {'; '.join(r['serves'])}; orders {orders}")
     return 0
 
@@ -246,3 +258,49 @@ def _conformance(args):
             print(rep.table())
         worst = max(worst, 0 if rep.ok else 1)
     return worst
+
+
+def _thresholds(text, scales):
+    out = {}
+    for item in (text or "").split(","):
+        if not item.strip():
+            continue
+        if "=" not in item:
+            raise ValidationError(f"--thresholds takes stress=S,stretch=E, got {item!r}")
+        k, v = (x.strip() for x in item.split("=", 1))
+        if k not in ("stress", "stretch"):
+            raise ValidationError(f"--thresholds: key must be stress or stretch, got {k!r}")
+        si = v.lower().endswith("pa")
+        try:
+            x = float(v[:-2] if si else v)
+        except ValueError:
+            raise ValidationError(f"--thresholds: {k} must be a number, got {v!r}") from None
+        if si:
+            if k != "stress":
+                raise ValidationError("--thresholds: only stress takes a unit (Pa)")
+            if scales is None:
+                raise ValidationError("--thresholds in Pa needs a scene in SI units (--scene table2 or an [si] file)")
+            x /= scales.pressure
+        out[k] = x
+    return out
+
+
+def _map(args):
+    from .cli import scene_from_args
+    from .damagemap import MapSpec, parse_axis, run_map
+    from .jsonio import jsonable
+    spec = scene_from_args(args)
+    ms = MapSpec(spec.scene, parse_axis(args.gamma, "--gamma", allow_inf=True), parse_axis(args.lp, "--Lp-damaged"),
+                 parse_axis(args.rd, "--R-damage", log=False), backend=args.backend, tol=args.tol,
+                 thresholds=_thresholds(args.thresholds, spec.scales))
+    from .api import get_backend
+    get_backend(args.backend).check(spec.scene)
+    summary = run_map(ms, args.out, scheduler=args.scheduler, workers=args.workers)
+    if args.json:
+        print(json.dumps(jsonable(summary)))
+    else:
+        o = summary["outcomes"]
+        print(f"map: {summary['points']} points ({o['ok']} ok, {o['no_solution']} no steady state, {o['failed']} "
+              f"failed) in {summary['wall_time_s']:.1f} s on {summary['engine']}; "
+              f"{summary['resumed_chunks']} chunks resumed; files in {args.out}")
+    return 0

@@ -5,7 +5,6 @@ import json
 import math
 import os
 import re
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -19,7 +18,8 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 def paper(tmp_path_factory):
     from edema_verify.report import build_report
     out = tmp_path_factory.mktemp("rep") / "paper"
-    with ProcessPoolExecutor(2) as ex:
+    from edema_verify.parallel import process_pool
+    with process_pool(2) as ex:
         summary = build_report(str(out), quick=True, executor=ex)
     return out, summary
 
@@ -29,15 +29,16 @@ def test_quick_paper_report_has_every_section_and_figure(paper):
     files = set(os.listdir(out))
     for f in ("index.html", "report.md", "data.json", "claims.csv", "comparison.csv", "certification.csv",
               "fig3.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "wp_finite.png", "wp_small.png",
-              "effectivity_finite.png", "wp_dynamic.png", "scaling.png", "stress.md", "spectral_exact.png"):
+              "effectivity_finite.png", "wp_dynamic.png", "scaling.png", "stress.md", "spectral_exact.png", "fold.png",
+              "map"):
         assert f in files and os.path.getsize(out / f) > 0, f
     assert any(f.startswith("conv_") for f in files)
-    assert summary["left_out"] == {} and len(summary["sections"]) == 15
+    assert summary["left_out"] == {} and len(summary["sections"]) == 17
     md = (out / "report.md").read_text()
     for title in ("Profiles (Fig 3 layout)", "Cross-backend comparison", "Error against run time",
                   "Certified outputs", "Dynamic --tol against the Laplace reference", "Cost per unknown",
-                  "Stiff and extreme cases", "Convergence on manufactured solutions", "Claims of the paper",
-                  "Environment"):
+                  "Stiff and extreme cases", "Convergence on manufactured solutions", "Damage map",
+                  "Existence: the fold", "Claims of the paper", "Environment"):
         assert title in md, title
     claims = {c["claim"]: c["verdict"] for c in summary["claims"]}
     assert set(claims) == {"1", "2", "3", "4a", "4b", "4c", "4d", "4e", "5", "6", "7", "8", "9"}
@@ -67,16 +68,16 @@ SCENES = {
     "three.toml": ('name = "three-layer"\nkinematics = "finite"\n[dimensionless]\nLp = [30.0, 3.0, 0.1]\n'
                    'R_damage = [0.1, 0.4]\ngamma = 0.5\n',
                    {"profiles", "fig7", "periphery", "comparison", "work_precision", "certification", "stress",
-                    "convergence", "environment"},
+                    "convergence", "damage_map", "existence", "environment"},
                    {"dynamics": "steady", "exact": "finite strain", "claims": "paper"}),
     "dyn.toml": ('name = "dynamic-Lp3"\npreset = "fig5"\n[dimensionless]\nLp = 3.0\nt_end = 2.0\n',
                  {"dynamics", "dynamic_comparison", "dynamic_certification", "convergence", "environment"},
-                 {"profiles": "dynamic", "work_precision": "dynamic", "exact": "dynamic"}),
+                 {"profiles": "dynamic", "work_precision": "dynamic", "exact": "dynamic", "damage_map": "dynamic"}),
     "small_inf.toml": ('name = "small-dirichlet"\npreset = "fig3"\nkinematics = "small"\n[dimensionless]\n'
                        'gamma = "inf"\nLp_damaged = 100.0\n',
                        {"profiles", "periphery", "comparison", "exact", "work_precision", "certification", "stress",
-                        "convergence", "environment"},
-                       {"fig7": "small strain already", "dynamics": "steady"}),
+                        "convergence", "damage_map", "environment"},
+                       {"fig7": "small strain already", "dynamics": "steady", "existence": "linear"}),
 }
 
 

@@ -106,7 +106,7 @@ def exact_small_strain(be, quick=True):
 
 def _convergence(be, dynamic):
     from ..manufactured import cases
-    from ..studies import convergence_study, supported_pairs
+    from ..studies import convergence_study, order_matches, order_text, supported_pairs
     names = set(cases.dynamic_names() if dynamic else cases.names())
     pairs = [(b, c) for b, c in supported_pairs([be]) if c in names]
     if not pairs:
@@ -130,8 +130,8 @@ def _convergence(be, dynamic):
             if order is None or len(st.used[(fld, norm)]) < 4:
                 _fail(f"{case}: {fld} {norm}: too few asymptotic refinements (errors "
                       f"{['%.1e' % e for e in st.errors[(fld, norm)]]})")
-            if abs(order - expected) > 0.15:
-                _fail(f"{case}: {fld} {norm} order {order:.2f}, declared {expected:g}")
+            if not order_matches(order, expected):
+                _fail(f"{case}: {fld} {norm} order {order:.2f}, declared {order_text(expected)}")
         if not checked:
             _fail(f"{case}: the backend declares no orders to check (orders = {be.orders})")
         notes.append(f"{case} ok")

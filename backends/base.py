@@ -158,9 +158,38 @@ class Backend:
                                   f"{', '.join(sorted(allowed)) or 'none'}")
 
     def solve(self, scene, n=None, tol=None, **options):
-        """Solve ``scene`` at resolution ``n`` or to relative accuracy ``tol`` in every
-        reported quantity. Returns a verified Solution (or DynamicSolution); raises
-        Unsupported, ValidationError or ConvergenceError."""
+        """Solve ``scene`` at a fixed resolution or to an accuracy.
+
+        Parameters
+        ----------
+        scene : Scene
+        n : int, optional
+            Base resolution (default ``default_n``/``dynamic_n``); ``level=ℓ`` refines 2^ℓ times.
+        tol : float, optional
+            Target relative accuracy of every reported quantity (not with ``n``).
+        **options
+            ``level``, ``guess`` (fixed n), ``times`` (dynamic tol) and the declared ``options``.
+
+        Returns
+        -------
+        Solution or DynamicSolution
+            Verified; with ``tol``, ``error_estimate`` certifies every quantity.
+
+        Raises
+        ------
+        Unsupported, ValidationError, ConvergenceError
+
+        >>> from edema_verify.api import get_backend
+        >>> from edema_verify.scene import named_scene
+        >>> fd = get_backend("fd")
+        >>> sol = fd.solve(named_scene("fig3", kinematics="small"), tol=1e-6)
+        >>> sol.error_estimate["relative"] <= 1e-6, sol.error_estimate["method"].split(" (")[0]
+        (True, 'richardson-extrapolated')
+        >>> fd.solve(named_scene("fig3"), n=10, rtol=1e-3, not_an_option=1)
+        Traceback (most recent call last):
+        ...
+        edema_verify.errors.ValidationError: backend 'fd' does not take option 'not_an_option'; it takes: ftol, graded, guess, level, maxiter, rtol, times, xtol
+        """
         self.check(scene)
         if n is not None and tol is not None:
             raise ValidationError("give n or tol, not both")

@@ -87,8 +87,8 @@ class _Problem:
         d_sig = -2.0 * (sig - Stt) * inv + c * dp
         d_z = -J * Lp * (s.Y - p)
         if s.forced:
-            d_sig = d_sig - s.f.b(R)
-            d_z = d_z - s.f.q(R, Lp)
+            d_sig = d_sig - s.terms.b(R)
+            d_z = d_z - s.terms.q(R, Lp)
         if not core:
             d_z = d_z - 2.0 * z * inv
         return np.array([d_et, d_sig, dp, d_z])
@@ -178,7 +178,7 @@ class _Problem:
         for i in range(1, self.nl):
             res.extend((ya[4 * i:4 * i + 4] - yb[4 * (i - 1):4 * i]) / self.scale)
         et1, p1, z1 = yb[-4], yb[-2], yb[-1]
-        fo = s.f
+        fo = s.terms
         res.append((et1 - fo.u_outer) / ets)
         G = s.gamma
         if math.isinf(G):

@@ -73,7 +73,7 @@ class FDSystem:
         cell_lp = s.lp_at(Rm)
         self.LpL = np.concatenate([[0.0], cell_lp])
         self.LpR = np.concatenate([cell_lp, [0.0]])
-        fo = s.f
+        fo = s.terms
         self.qV = (fo.q(R, self.LpL) * self.VL + fo.q(R, self.LpR) * self.VR) if s.forced else 0.0
         self.bV = fo.b(R) * (self.VL + self.VR) if s.forced else 0.0
         # three-point derivative weights (interior), one-sided at R = 1
@@ -115,7 +115,7 @@ class FDSystem:
         src = J_n * (s.Y - p) * (self.LpL * self.VL + self.LpR * self.VR) + self.qV
         Fp = src + np.concatenate([flux, [0.0]]) - np.concatenate([[0.0], flux])
         G = s.gamma
-        pout = s.f.p_outer
+        pout = s.terms.p_outer
         if math.isinf(G):
             Fp[-1] = p[-1] - pout
         else:
@@ -129,7 +129,7 @@ class FDSystem:
         if s.forced:
             Fu[1:-1] += self.bV[1:-1]
         Fu[0] = u[0]
-        Fu[-1] = u[-1] - s.f.u_outer
+        Fu[-1] = u[-1] - s.terms.u_outer
         F = np.empty_like(x)
         F[0::2], F[1::2] = Fu, Fp
         return F

@@ -43,6 +43,9 @@ __all__ = ["solve_dynamic"]
 
 
 class MOLSystem:
+    """The fd semi-discrete dynamic system on cell faces ``faces`` (module docstring): the
+    bordered mass-matrix form, the consistent start, the steady state and field evaluation."""
+
     def __init__(self, scene, faces):
         s = self.scene = scene
         r = self.r = np.asarray(faces, dtype=float)
@@ -62,12 +65,13 @@ class MOLSystem:
             h = np.diff(r)[:, None]
             self._qr = r[:-1, None] + h * x
             self._qw = h * wq * self._qr ** 2
-        self.f = self.V * self.Lp * s.Y
+        self.capillary = self.V * self.Lp * s.Y
         tri = sp.diags([np.ones(N - 1), np.ones(N), np.ones(N - 1)], [-1, 0, 1])
         self.A = complex_step_jacobian(self.g, np.zeros(N), tri, [np.arange(k, N, 3) for k in range(3)])  # g = A p + f
-        self.form = neumann_form(sp.diags(self.V), self.A, self.f, self.V, self.M)
+        self.form = neumann_form(sp.diags(self.V), self.A, self.capillary, self.V, self.M)
 
     def g(self, p):
+        """g(p) = A p + capillary source: the cells' net fluid gain (complex-step safe)."""
         F = np.zeros(self.N + 1, dtype=np.result_type(p, float))
         F[1:-1] = self.coef * np.diff(p)
         F[-1] = -self.beta * p[-1]
@@ -75,7 +79,7 @@ class MOLSystem:
 
     def Q(self, t, rate=False):
         """∫ r² q dr per cell (``rate``: of ∂t q)."""
-        fo = self.scene.f
+        fo = self.scene.terms
         fn = fo.q_rate if rate else fo.q
         return (fn(self._qr, self.Lp[:, None], t) * self._qw).sum(axis=1)
 
@@ -89,10 +93,11 @@ class MOLSystem:
         fo = self.scene.forcing
         if fo is not None and fo.p_initial is not None:
             p = np.asarray(fo.p_initial(self.rc), dtype=float)
-            return onto_constraint(self.A, self.f, p, self.Q(0.0).sum() if self.sourced else 0.0)
-        return onto_constraint(self.A, self.f, np.zeros(self.N))
+            return onto_constraint(self.A, self.capillary, p, self.Q(0.0).sum() if self.sourced else 0.0)
+        return onto_constraint(self.A, self.capillary, np.zeros(self.N))
 
-    def c(self, p):
+    def offset(self, p):
+        """c(t) = M e − p, the same in every cell (u(1) = 0 fixes it: c = −Σ V_i p_i / Σ V_i)."""
         return -np.tensordot(self.V, p, axes=(0, 0)) / self.V.sum()
 
     def _knots(self, P):
@@ -109,7 +114,7 @@ class MOLSystem:
         xk, pk = self._knots(P)
         p = np.array([np.interp(R, xk, row) for row in pk])
         dp = np.array([np.interp(R, 0.5 * (xk[1:] + xk[:-1]), np.diff(row) / np.diff(xk)) for row in pk])
-        c = self.c(P.T)[:, None]
+        c = self.offset(P.T)[:, None]
         e_cells = (P + c) / self.M
         r = self.r
         flux = np.concatenate([np.zeros((P.shape[0], 1)), np.cumsum(self.V * e_cells, axis=1)], axis=1)
@@ -124,10 +129,12 @@ class MOLSystem:
 
     def steady(self):
         """The discrete steady state: g(p) = 0 (a tridiagonal solve)."""
-        return spla.spsolve(self.A, -self.f)
+        return spla.spsolve(self.A, -self.capillary)
 
 
 def solve_dynamic(scene, n, rtol=1e-8, atol=None):
+    """The fd method-of-lines answer of a dynamic scene on about ``n`` cells at BDF tolerance
+    ``rtol`` (a verified DynamicSolution; ConvergenceError if BDF fails)."""
     check_forcing(scene, "fd")
     t0 = time.perf_counter()
     faces = layer_grid(scene, n, graded=True)

@@ -61,7 +61,7 @@ class FEMSystem:
         self.iu, self.ip = np.arange(nd), nd + np.arange(nd)
         self.locs = np.concatenate([m.locs, m.locs])
         self.Lp = s.lp_at(m.X)
-        fo = s.f
+        fo = s.terms
         self.bq = fo.b(m.X) if s.forced else None
         self.qq = fo.q(m.X, self.Lp) if s.forced else None
         end = int(np.flatnonzero(at(m.locs, 1.0))[0])
@@ -109,7 +109,7 @@ class FEMSystem:
         if 0.0 < G < math.inf:
             e = self.end
             _, _, c1 = physics.fluid_coefficients(0.0 * x[e], x[e], kin)
-            F[nd + e] += c1 * G * (x[nd + e] - s.f.p_outer)
+            F[nd + e] += c1 * G * (x[nd + e] - s.terms.p_outer)
         F[self.D] = x[self.D] - self.xDv
         return F
 
@@ -134,7 +134,7 @@ class FEMSystem:
             e = self.end
             _, _, c1 = physics.fluid_coefficients(0.0 * x[e], x[e], kin)
             _, _, (_, c1_t) = physics.fluid_derivatives(0.0 * x[e], x[e], kin)
-            extra = sp.csc_matrix(([c1 * G, G * c1_t * (x[nd + e] - s.f.p_outer)], ([nd + e, nd + e], [nd + e, e])),
+            extra = sp.csc_matrix(([c1 * G, G * c1_t * (x[nd + e] - s.terms.p_outer)], ([nd + e, nd + e], [nd + e, e])),
                                   shape=(self.N, self.N))
             A = A + extra
         return A

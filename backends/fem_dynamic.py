@@ -45,6 +45,9 @@ _GX, _GW = np.polynomial.legendre.leggauss(4)       # exact for s² × P2
 
 
 class FEMMOLSystem:
+    """The Galerkin (P1/P2) semi-discrete dynamic system on mesh vertices ``nodes`` (module
+    docstring): constant mass, stiffness and load, the bordered form, start, steady state."""
+
     def __init__(self, scene, nodes, degree):
         from skfem import Basis, BilinearForm, ElementLineP1, ElementLineP2, FacetBasis, LinearForm, MeshLine, asm
         s = self.scene = scene
@@ -85,7 +88,7 @@ class FEMMOLSystem:
             self._qx, self._qlp = X.ravel(), s.lp_at(X.ravel())
         self.V = 1.0 / 3.0
         self.M = s.M
-        self.A, self.f = A, f
+        self.A, self.capillary = A, f                 # capillary source Y ∫ r² Lp φ_i
         n = self.ndofs
         if math.isinf(G):
             last = int(np.argmin(np.abs(locs - 1.0)))
@@ -102,7 +105,7 @@ class FEMMOLSystem:
 
     def load(self, t, rate=False):
         """∫ r² q φ_i dr (``rate``: of ∂t q)."""
-        fo = self.scene.f
+        fo = self.scene.terms
         return self._Bq @ (fo.q_rate if rate else fo.q)(self._qx, self._qlp, t)
 
     def source(self, t):
@@ -123,24 +126,26 @@ class FEMMOLSystem:
             p = np.asarray(fo.p_initial(self._locs), dtype=float)
             if self.gradC is None:
                 return p[self.free]
-            return onto_constraint(self.A, self.f, p, self.load(0.0).sum() if self.sourced else 0.0)
+            return onto_constraint(self.A, self.capillary, p, self.load(0.0).sum() if self.sourced else 0.0)
         if self.gradC is None:
             return np.zeros(self.free.size)
-        return onto_constraint(self.A, self.f, np.zeros(self.ndofs))
+        return onto_constraint(self.A, self.capillary, np.zeros(self.ndofs))
 
     def constraint(self, P, t=None):
         """1ᵀ(A p + f + f_q) per state (Γ < ∞): the hidden constraint, zero on the exact manifold."""
         Pf = self.full(np.atleast_2d(P))
-        C = Pf @ self.gradC + self.f.sum()
+        C = Pf @ self.gradC + self.capillary.sum()
         if t is not None and self.sourced:
             C = C + np.array([self.load(ti).sum() for ti in np.atleast_1d(t)])
         return C
 
     def steady(self):
+        """The discrete steady pressure (free unknowns)."""
         fr = self.free
-        return spla.spsolve(self.A[fr][:, fr].tocsc(), -self.f[fr])
+        return spla.spsolve(self.A[fr][:, fr].tocsc(), -self.capillary[fr])
 
-    def c(self, Pf):
+    def offset(self, Pf):
+        """c(t) = M e − p = −wᵀp/V (u(1) = 0)."""
         return -(Pf @ self.w) / self.V
 
     def fields_at(self, P, R):
@@ -148,7 +153,7 @@ class FEMMOLSystem:
         Pf = self.full(P)
         R = np.asarray(R, dtype=float)
         p, dp = element_values(self.verts, self.edofs, self.degree, Pf, R)
-        c = self.c(Pf)[:, None]
+        c = self.offset(Pf)[:, None]
         e = (p + c) / self.M
         # ∫₀^R s² p ds: whole elements before R plus the partial element (4-point Gauss, exact)
         v = self.verts
@@ -172,6 +177,8 @@ class FEMMOLSystem:
 
 
 def solve_dynamic(scene, n, degree=2, rtol=1e-8, atol=None, name="fem"):
+    """The Galerkin method-of-lines answer of a dynamic scene on about ``n`` elements of
+    degree ``degree`` at BDF tolerance ``rtol`` (a verified DynamicSolution)."""
     check_forcing(scene, name)
     t0 = time.perf_counter()
     nodes = layer_grid(scene, n, graded=True)

@@ -130,7 +130,7 @@ class SpectralSystem:
         self.P = [_Piece(a, b, Lp, N) for (a, b, Lp), N in zip(pcs, Ns)]
         self.off = np.concatenate([[0], np.cumsum([2 * (pc.N + 1) for pc in self.P])])
         self.N = int(self.off[-1])
-        fo = scene.f
+        fo = scene.terms
         for pc in self.P:
             pc.q = fo.q(pc.R, pc.Lp) if scene.forced else 0.0
             pc.bf = fo.b(pc.R) if scene.forced else 0.0
@@ -168,7 +168,7 @@ class SpectralSystem:
             n = pc.N + 1
             F[self.off[k]:self.off[k] + n] = Fu
             F[self.off[k] + n:self.off[k + 1]] = Fp
-        G, pout = s.gamma, s.f.p_outer
+        G, pout = s.gamma, s.terms.p_outer
         last = len(self.P) - 1
         for k, pc in enumerate(self.P):
             u, p = parts[k]
@@ -187,7 +187,7 @@ class SpectralSystem:
                 F[iuN] = u[-1] - ur[0]
                 F[ipN] = p[-1] - pr[0]
             else:
-                F[iuN] = u[-1] - s.f.u_outer
+                F[iuN] = u[-1] - s.terms.u_outer
                 if math.isinf(G):
                     F[ipN] = p[-1] - pout
                 else:
@@ -266,7 +266,7 @@ class SpectralSystem:
                 A[ipN, ipN] = 1.0
             else:
                 u, p = parts[k]
-                pout = s.f.p_outer
+                pout = s.terms.p_outer
                 A[ipN, us] = (d["dPhi_u"][-1] + G * (p[-1] - pout) * d["dc"][-1]) / (1.0 + G)
                 A[ipN, ps] = d["dPhi_p"][-1] / (1.0 + G)
                 A[ipN, ipN] += d["c"][-1] * G / (1.0 + G)

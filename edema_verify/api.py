@@ -13,7 +13,7 @@ is cached per name; backends keep no per-call state (backends/base.py).
 >>> from edema_verify.api import solve
 >>> sol = solve("fig3", "fd", n=200)
 >>> round(float(sol.eval([0.0])["p"][0]), 3)
-0.538
+0.219
 >>> sol = solve("fig3", "collocation", tol=1e-6)
 >>> sol.error_estimate["relative"] <= 1e-6
 True

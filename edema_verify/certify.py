@@ -17,9 +17,11 @@ every estimate is ≤ tol.
 
 **Extrapolated answers** (``extrapolate=True``, fd): E_ℓ = S_ℓ + (S_ℓ − S_{ℓ−1})/(2^p − 1)
 cancels the leading error term. Its error is estimated from the next pair the
-same way, est_k = ‖E_ℓ − E_{ℓ−1}‖/(2^p − 1): if E converges at order q > p this
-over-estimates by (2^q − 1)/(2^p − 1) (2.3 for q = 3, 5 for q = 4), and where
-extrapolation does not help (a quantity still of order p) it is exact. The
+same way, est_k = 1.25 ‖E_ℓ − E_{ℓ−1}‖/(2^p − 1): if E converges at order q > p this
+over-estimates by 1.25 (2^q − 1)/(2^p − 1) (2.9 for q = 3), and where extrapolation
+does not help (a quantity still of order p) by 1.25. (The factor 1.25 covers the
+irregular convergence of E that one triple cannot detect: fd's outflow −p′(1) on a
+stiff layered scene, Lp̄ = 1e4 / 0.1 at Γ̄ = ∞, measured 0.87 without it.) The
 extrapolated answer is returned when it is asymptotic and its estimate meets
 tol, the plain finest answer otherwise.
 
@@ -53,6 +55,7 @@ from .solution import extrapolated
 __all__ = ["certify_steady", "certify_dynamic", "SAFETY", "richardson_estimates"]
 
 SAFETY = 1.5
+SAFETY_EXT = 1.25      # extrapolated answers (the order of E is not checked within one triple)
 ROUND_REL = 1e-11
 MARGIN = 2.0           # predictions aim at tol / MARGIN
 RTOL_FACTOR = 0.05     # dynamic: integrator rtol = RTOL_FACTOR · tol
@@ -160,7 +163,7 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
         ext_est = None
         if extrapolate and all(asym.values()):
             E1, E2 = extrapolated(seq[-2], seq[-3], order), extrapolated(seq[-1], seq[-2], order)
-            ext_est = {k: v / (top - 1.0) for k, v in Q.diff(E1, E2).items()}
+            ext_est = {k: SAFETY_EXT * v / (top - 1.0) for k, v in Q.diff(E1, E2).items()}
             history[-1]["extrapolated_estimate"] = worst(ext_est)
             if worst(ext_est) <= tol and worst(ext_est) < worst(est):
                 return finish(E2, ext_est, "richardson-extrapolated (error from the next-coarser "

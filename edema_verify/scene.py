@@ -47,14 +47,17 @@ class Forcing:
     p_initial: Optional[Callable] = None      # p(R, 0) of a dynamic scene (default: the consistent uniform state)
 
     def q(self, R, Lp, t=0.0):
+        """The mass source at R (layer permeability Lp, time t); zero without one."""
         R = np.asarray(R, dtype=float)
         return np.zeros_like(R) if self.mass is None else np.asarray(self.mass(R, Lp, t)) + 0 * R
 
     def q_rate(self, R, Lp, t=0.0):
+        """∂t of the mass source."""
         R = np.asarray(R, dtype=float)
         return np.zeros_like(R) if self.mass_rate is None else np.asarray(self.mass_rate(R, Lp, t)) + 0 * R
 
     def b(self, R, t=0.0):
+        """The body force at R; zero without one."""
         R = np.asarray(R, dtype=float)
         return np.zeros_like(R) if self.momentum is None else np.asarray(self.momentum(R, t)) + 0 * R
 
@@ -71,6 +74,44 @@ def _finite(name, value):
 
 @dataclass(frozen=True)
 class Scene:
+    """One dimensionless problem (MODEL.md), validated on construction and frozen.
+
+    Parameters
+    ----------
+    name : str
+        A label for records.
+    kinematics : {"finite", "small"}
+        Neo-Hookean finite strain or linear small strain.
+    regime : {"steady", "dynamic"}
+        Steady state, or the time-dependent problem of Appendix A (small strain).
+    edges : tuple of float
+        Layer interfaces R_d, strictly increasing in (0, 1) (the damage radius first).
+    Lp : tuple of float
+        Capillary permeability Lp̄ ≥ 0 per layer, innermost first (len(edges) + 1 values).
+    Y : float
+        Driving pressure Ȳ.
+    gamma : float
+        Boundary permeability Γ̄ ∈ [0, ∞] (∞: p(1) = 0).
+    lam, mu : float
+        Lamé pair λ̄, μ̄ (μ̄ > 0, bulk modulus λ̄ + 2μ̄/3 > 0).
+    t_end : float, optional
+        End time of a dynamic scene (default 5).
+    forcing : Forcing, optional
+        Manufactured forcing terms.
+
+    Raises
+    ------
+    ValidationError
+        Naming the parameter and its allowed range.
+
+    >>> sc = Scene(kinematics="small", edges=(0.2,), Lp=(10.0, 0.1), gamma=float("inf"))
+    >>> sc.n_layers, sc.M, sc.params()["gamma"]
+    (2, 1.0, 'inf')
+    >>> Scene(mu=-1.0)
+    Traceback (most recent call last):
+    ...
+    edema_verify.errors.ValidationError: mu must be finite and > 0, got -1.0
+    """
     name: str = "custom"
     kinematics: str = "finite"
     regime: str = "steady"
@@ -139,11 +180,13 @@ class Scene:
 
     @property
     def layers(self):
+        """[(R_start, R_end, Lp̄)] per layer, innermost first."""
         b = self.bounds
         return [(float(b[i]), float(b[i + 1]), self.Lp[i]) for i in range(len(self.Lp))]
 
     @property
     def n_layers(self) -> int:
+        """Number of layers."""
         return len(self.Lp)
 
     def lp_at(self, R, side: str = "right"):
@@ -159,13 +202,16 @@ class Scene:
 
     @property
     def forced(self) -> bool:
+        """Does the scene carry manufactured forcing?"""
         return self.forcing is not None
 
     @property
-    def f(self) -> Forcing:
+    def terms(self) -> Forcing:
+        """The manufactured forcing terms, or the zero forcing (so residuals need no branch)."""
         return self.forcing if self.forcing is not None else _NO_FORCING
 
     def replace(self, **changes) -> "Scene":
+        """A validated copy with some fields changed."""
         return dataclasses.replace(self, **changes)
 
     def loaded(self, theta: float) -> "Scene":

@@ -77,6 +77,14 @@ class Solution:
         estimate per reported quantity (:mod:`edema_verify.quantities`), ``relative``
         their max, and ``method``.
     diagnostics : backend-specific counters and notes.
+
+    >>> from edema_verify.api import solve
+    >>> sol = solve("fig3", "spectral", tol=1e-8)
+    >>> f = sol.fields([0.0, 0.2, 1.0])           # every derived field, through the physics core
+    >>> sorted(f)[:4], round(float(f["J"][0]), 4), sol.error_estimate["relative"] <= 1e-8
+    (['J', 'compressive_stress_r', 'compressive_stress_t', 'f'], 1.1553, True)
+    >>> round(sol.periphery()["max_stretch_t"], 5), abs(sol.balance()["mismatch"]) < 1e-8
+    (1.03765, True)
     """
     scene: object
     backend: str
@@ -98,6 +106,7 @@ class Solution:
 
     @property
     def wall_time(self) -> float:
+        """setup_time + solve_time [s]."""
         return self.setup_time + self.solve_time
 
     def eval(self, R) -> dict:
@@ -105,6 +114,7 @@ class Solution:
         return self.interpolant(np.asarray(R, dtype=float))
 
     def fields(self, R) -> dict:
+        """Every field of :func:`edema_verify.physics.derived` at R."""
         R = np.asarray(R, dtype=float)
         e = self.eval(R)
         s = self.scene
@@ -121,7 +131,7 @@ class Solution:
         m, _, c = physics.fluid_coefficients(er, et, s.kinematics)
         if s.gamma > 1.0:
             return float(-(m[0] * e["dp"][0]))
-        return float(c[0] * s.gamma * (e["p"][0] - s.f.p_outer))
+        return float(c[0] * s.gamma * (e["p"][0] - s.terms.p_outer))
 
     def balance(self) -> dict:
         """Global fluid balance: the capillary inflow ∫ (Ĵ Lp (Y − p) + q) R² dR against the
@@ -140,7 +150,7 @@ class Solution:
         _, J, _ = physics.fluid_coefficients(er, et, s.kinematics)
         p = e["p"]
         Lp = s.lp_at(Rq)
-        src = J * Lp * (s.Y - p) + (s.f.q(Rq, Lp) if s.forced else 0.0)
+        src = J * Lp * (s.Y - p) + (s.terms.q(Rq, Lp) if s.forced else 0.0)
         inflow = float(np.sum(wq * Rq ** 2 * src))
         scale = float(np.sum(wq * Rq ** 2 * np.abs(J * Lp * s.Y))) + abs(inflow)
         outflow = self.outflow()
@@ -199,21 +209,26 @@ class DynamicSolution:
 
     @property
     def steps(self) -> int:
+        """BDF steps taken."""
         return self.diagnostics.get("steps", 0)
 
     @property
     def constraint_drift(self) -> float:
+        """Largest violation of the hidden constraint over the steps (relative)."""
         return self.diagnostics.get("constraint_drift", float("nan"))
 
     @property
     def wall_time(self):
+        """setup_time + solve_time [s]."""
         return self.setup_time + self.solve_time
 
     @property
     def R(self):
+        """The semi-discrete system's nodes."""
         return self.system.r
 
     def default_times(self):
+        """Output times when none are asked for: 0, t_end/10, …, t_end."""
         return np.linspace(0.0, self.scene.t_end, 11)
 
     def states(self, t):
@@ -221,10 +236,12 @@ class DynamicSolution:
         return np.atleast_2d(self.ode.sol(np.atleast_1d(np.asarray(t, dtype=float)))).T
 
     def eval(self, R, t) -> dict:
+        """u, du, p, dp, e at (t, R), arrays of shape (len(t), len(R))."""
         R = np.atleast_1d(np.asarray(R, dtype=float))
         return self.system.fields_at(self.states(t), R)
 
     def fields(self, R, t) -> dict:
+        """Every derived field at (t, R) (small strain)."""
         R = np.atleast_1d(np.asarray(R, dtype=float))
         ev = self.eval(R, t)
         s = self.scene

@@ -141,14 +141,14 @@ def convergence_study(backend_name: str, case_name, *, n0=None, levels=None) -> 
     be = get_backend(backend_name)
     if isinstance(case_name, str):
         dynamic = case_name in cases.dynamic_names()
-        c = cases.dynamic_case(case_name) if dynamic else cases.case(case_name)
+        case = cases.dynamic_case(case_name) if dynamic else cases.case(case_name)
     else:
-        c = case_name
-        dynamic = isinstance(c, cases.DynamicCase)
-        case_name = c.name
-    be.check(c.scene)
+        case = case_name
+        dynamic = isinstance(case, cases.DynamicCase)
+        case_name = case.name
+    be.check(case.scene)
     kind = getattr(be, "convergence", "algebraic")
-    exact = c.exact(PROBE, DYNAMIC_TIMES) if dynamic else c.exact(PROBE)
+    exact = case.exact(PROBE, DYNAMIC_TIMES) if dynamic else case.exact(PROBE)
     declared = be.dynamic_orders if dynamic else {f: be.orders for f in ("p", "u")}
     norms = [k for k in ("max", "L2", "H1") if k in declared["p"]] or ["max", "L2"]
     errors = {(f, nm): [] for f in ("p", "u") for nm in norms}
@@ -157,9 +157,9 @@ def convergence_study(backend_name: str, case_name, *, n0=None, levels=None) -> 
     for base, L in seq:
         t0 = time.perf_counter()
         if dynamic:
-            sol = be.solve(c.scene, n=base, level=L, rtol=DYNAMIC_RTOL)
+            sol = be.solve(case.scene, n=base, level=L, rtol=DYNAMIC_RTOL)
         else:
-            sol = prev = be.solve(c.scene, n=base, level=L, guess=prev)
+            sol = prev = be.solve(case.scene, n=base, level=L, guess=prev)
         times.append(time.perf_counter() - t0)
         h.append(1.0 / (base * 2 ** L))
         _errors_into(errors, sol.eval(PROBE, DYNAMIC_TIMES) if dynamic else sol.eval(PROBE), exact, norms)
@@ -224,13 +224,13 @@ def time_convergence_study(backend_name: str, case_name: str, *, n=80, rtols=(1e
     from .api import get_backend
     from .manufactured import cases
     be = get_backend(backend_name)
-    c = cases.dynamic_case(case_name)
-    ref = be.solve(c.scene, n=n, rtol=reference_rtol).eval(PROBE, DYNAMIC_TIMES)
-    exact = c.exact(PROBE, DYNAMIC_TIMES)
+    case = cases.dynamic_case(case_name)
+    ref = be.solve(case.scene, n=n, rtol=reference_rtol).eval(PROBE, DYNAMIC_TIMES)
+    exact = case.exact(PROBE, DYNAMIC_TIMES)
     scale = field_scale(exact["p"], exact["p"])
     rows = []
     for rtol in rtols:
-        s = be.solve(c.scene, n=n, rtol=rtol)
+        s = be.solve(case.scene, n=n, rtol=rtol)
         g = s.eval(PROBE, DYNAMIC_TIMES)
         rows.append({"rtol": rtol, "time_error": float(np.max(np.abs(g["p"] - ref["p"]))) / scale,
                      "total_error": float(np.max(np.abs(g["p"] - exact["p"]))) / scale,

@@ -86,11 +86,11 @@ def test_broken_boundary_closure_is_caught(monkeypatch):
 def test_symbolic_forcing_satisfies_paper_equations():
     from edema_verify.manufactured import cases, symbolic
     for name in names():
-        c = cases.case(name)
-        kin = c.scene.kinematics
-        q, b, _ = symbolic.forcing_expressions(c.u, c.p, kin, c.scene.lam, c.scene.mu, c.scene.Y)
-        assert symbolic.check(c.u, c.p, q, b, kin, c.scene.lam, c.scene.mu, c.scene.Y) < 1e-12
-        assert symbolic.check(c.u, c.p, 1.001 * q, b, kin, c.scene.lam, c.scene.mu, c.scene.Y) > 1e-6
+        case = cases.case(name)
+        sc = case.scene
+        q, b, _ = symbolic.forcing_expressions(case.u, case.p, sc.kinematics, sc.lam, sc.mu, sc.Y)
+        assert symbolic.check(case.u, case.p, q, b, sc.kinematics, sc.lam, sc.mu, sc.Y) < 1e-12
+        assert symbolic.check(case.u, case.p, 1.001 * q, b, sc.kinematics, sc.lam, sc.mu, sc.Y) > 1e-6
 
 
 def test_asymptotic_selection_drops_preasymptotic_and_roundoff():
@@ -117,7 +117,8 @@ def test_time_error_is_controlled_by_rtol(backend):
 def test_dynamic_manufactured_forcing_satisfies_paper_equations():
     from edema_verify.manufactured import cases, symbolic
     for name in cases.dynamic_names():
-        c = cases.dynamic_case(name)
-        q, _ = symbolic.dynamic_forcing(c.p, c.scene.lam, c.scene.mu, c.scene.Y)
-        assert symbolic.check_dynamic(c.u, c.p, q, c.scene.lam, c.scene.mu, c.scene.Y) < 1e-12
-        assert symbolic.check_dynamic(c.u, c.p, 1.001 * q, c.scene.lam, c.scene.mu, c.scene.Y) > 1e-6
+        case = cases.dynamic_case(name)
+        sc = case.scene
+        q, _ = symbolic.dynamic_forcing(case.p, sc.lam, sc.mu, sc.Y)
+        assert symbolic.check_dynamic(case.u, case.p, q, sc.lam, sc.mu, sc.Y) < 1e-12
+        assert symbolic.check_dynamic(case.u, case.p, 1.001 * q, sc.lam, sc.mu, sc.Y) > 1e-6

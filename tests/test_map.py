@@ -111,8 +111,8 @@ def test_no_steady_state_is_a_finding_with_the_fold(tmp_path, capsys):
 def test_failed_points_are_recorded_with_their_reason():
     from edema_verify.damagemap import _point
     kw = dict(name="map", kinematics="finite", Y=1.0, lam=0.5, mu=0.25, healthy=0.1)
-    row, _ = _point(kw, 1.0, 10.0, 0.2, "collocation", 1e-30)    # an unreachable tolerance: a loud failure
-    assert row["outcome"] == "failed" and "collocation" in row["message"] and "fd" in row["message"]
+    row, _ = _point(kw, 1.0, 10.0, 0.2, "fem", 1e-30)            # an unreachable tolerance: a loud failure
+    assert row["outcome"] == "failed" and "fem:" in row["message"] and "fd:" in row["message"]
 
 
 def test_dask_local_cluster_gives_the_same_map(tmp_path, capsys):

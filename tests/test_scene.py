@@ -67,8 +67,8 @@ def test_scene_is_frozen_and_params_jsonable():
 def test_loaded_scales_every_load():
     fo = Forcing(mass=lambda R, Lp, t: 1.0 + R, momentum=lambda R, t: 2.0 * R, u_outer=0.1, p_outer=0.2)
     s = Scene(forcing=fo, Y=2.0).loaded(0.5)
-    assert s.Y == 1.0 and s.f.u_outer == 0.05 and s.f.p_outer == 0.1
-    assert np.allclose(s.f.q(np.array([1.0]), 1.0), 1.0) and np.allclose(s.f.b(np.array([1.0])), 1.0)
+    assert s.Y == 1.0 and s.terms.u_outer == 0.05 and s.terms.p_outer == 0.1
+    assert np.allclose(s.terms.q(np.array([1.0]), 1.0), 1.0) and np.allclose(s.terms.b(np.array([1.0])), 1.0)
 
 
 def test_from_dimensional_table2():

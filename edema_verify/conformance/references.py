@@ -139,8 +139,8 @@ def write_references(out, quick=False, log=None):
             if log:
                 log(f"references: manufactured {name}")
             e = c.exact(POINTS)
-            entry = jsonable({"name": name, "scene": c.scene.params(), "boundary": {"u_outer": c.scene.f.u_outer,
-                              "p_outer": c.scene.f.p_outer}, "R": POINTS,
+            entry = jsonable({"name": name, "scene": c.scene.params(), "boundary": {"u_outer": c.scene.terms.u_outer,
+                              "p_outer": c.scene.terms.p_outer}, "R": POINTS,
                               "fields": {"u": e["u"], "p": e["p"], "du": e["du"], "dp": e["dp"]},
                               "error_bars": {k: 0.0 for k in ("u", "p", "du", "dp")},
                               "source": "manufactured (exact by construction)"})

@@ -21,24 +21,8 @@ settings.load_profile(os.environ.get("EDEMA_HYPOTHESIS_PROFILE", "ci"))
 
 pytestmark = pytest.mark.properties
 
-log_lp = st.floats(-4, 6).map(lambda e: 10.0 ** e)
-gammas = st.one_of(st.sampled_from([0.0, math.inf]), st.floats(-6, 8).map(lambda e: 10.0 ** e))
-
-
-@st.composite
-def scenes(draw, kinematics=None):
-    nl = draw(st.integers(1, 3))
-    edges = sorted(draw(st.lists(st.floats(0.05, 0.95), min_size=nl - 1, max_size=nl - 1, unique=True)))
-    if any(b - a < 0.05 for a, b in zip(edges, edges[1:])):
-        edges = edges[:1]
-    Lp = tuple(draw(log_lp) for _ in range(len(edges) + 1))
-    kin = kinematics or draw(st.sampled_from(["finite", "small"]))
-    mu = draw(st.floats(0.1, 1.0))
-    lam = draw(st.floats(0.0, 2.0))
-    # finite strain: loads up to Ȳ = λ̄ + 2μ̄ (beyond, very soft tissue may lose its solution;
-    # there the solver must fail loudly, which tests/test_fd.py checks separately)
-    Y = draw(st.floats(0.0, (lam + 2 * mu) if kin == "finite" else 10.0))
-    return Scene(kinematics=kin, edges=tuple(edges), Lp=Lp, Y=Y, gamma=draw(gammas), lam=lam, mu=mu)
+from edema_verify.conformance import properties as props
+from edema_verify.conformance.properties import scenes
 
 
 @given(scenes())
@@ -94,80 +78,47 @@ FEW = 8 if PROFILE == "ci" else 100                 # examples for the multi-bac
 STEADY = ["fd", "fem", "spectral", "collocation"]
 
 
-def solved(sc, backend, tol):
-    """A verified solution, or None when the backend failed loudly (an allowed outcome
-    for collocation on stiff scenes; fd, fem and spectral must solve every case here)."""
-    from edema_verify.newton import ConvergenceError
-    try:
-        return solve(sc, backend, tol=tol, **({"time_budget": 5.0} if backend == "collocation" else {}))
-    except ConvergenceError:
-        if backend != "collocation":
-            raise
-        return None
+def via(backend):
+    """The properties' solve(scene, **kw) for a backend; a loud failure (ConvergenceError) is an
+    allowed outcome for collocation on stiff scenes only (fd, fem and spectral must solve every case)."""
+    from edema_verify.errors import ConvergenceError
+
+    def run(sc, **kw):
+        try:
+            return solve(sc, backend, **kw, **({"time_budget": 5.0} if backend == "collocation" and "tol" in kw else {}))
+        except ConvergenceError:
+            if backend != "collocation":
+                raise
+            pytest.skip("collocation failed loudly (allowed on stiff scenes)")
+    return run
 
 
 @pytest.mark.parametrize("backend", STEADY)
 @settings(max_examples=FEW)
 @given(sc=scenes())
 def test_bounds_regularity_and_global_balance(backend, sc):
-    """0 ≤ p ≤ Ȳ at the nodes, J > 0 (finite strain), p′(0) = 0 and f′(0) = f/R at the
-    centre, and the capillary inflow equals the outflow through R = 1."""
-    sol = solved(sc, backend, 1e-7)
-    if sol is None:
-        return
-    Y = max(sc.Y, 1e-300)
-    assert np.all(sol.p <= sc.Y + 1e-9 * Y) and np.all(sol.p >= -1e-9 * Y)
-    if sc.kinematics == "finite":
-        assert np.all(sol.fields(sol.R)["J"] > 0)
-    c = sol.eval(np.array([0.0, 1e-7]))
-    dp_scale = np.max(np.abs(sol.eval(np.linspace(0, 1, 2001))["dp"])) + 1e-9 * Y
-    assert abs(c["dp"][0]) <= 1e-2 * dp_scale
-    du_scale = np.max(np.abs(sol.eval(np.linspace(0, 1, 2001))["du"])) + 1e-9 * Y
-    assert abs(c["u"][1] / 1e-7 - c["du"][0]) <= 1e-3 * du_scale
-    assert sol.balance()["mismatch"] <= 1e-4
+    props.bounds_regularity_balance(via(backend), sc)
 
 
 @pytest.mark.parametrize("backend", ["fd", "fem", "spectral"])
 @settings(max_examples=FEW)
 @given(sc=scenes())
 def test_zero_permeability_leaves_tissue_undeformed(backend, sc):
-    sc = sc.replace(Lp=tuple(0.0 for _ in sc.Lp), gamma=sc.gamma if sc.gamma > 0 else 1.0)
-    sol = solve(sc, backend, n=40)
-    assert np.max(np.abs(sol.p)) <= 1e-12 and np.max(np.abs(sol.u)) <= 1e-12
-
-
-@st.composite
-def decreasing_lp_scenes(draw):
-    sc = draw(scenes())
-    return sc.replace(Lp=tuple(sorted(sc.Lp, reverse=True)), gamma=sc.gamma if sc.gamma > 0 else 1.0)
+    props.zero_permeability(via(backend), sc)
 
 
 @pytest.mark.parametrize("backend", ["fd", "spectral"])
 @settings(max_examples=FEW)
-@given(sc=decreasing_lp_scenes())
+@given(sc=scenes())
 def test_pressure_decreases_outwards_for_decreasing_lp(backend, sc):
-    sol = solve(sc, backend, tol=1e-7)
-    R = np.linspace(0, 1, 2001)
-    p = sol.eval(R)["p"] if backend == "spectral" else sol.p     # fd: its own nodal values
-    assert np.all(np.diff(p) <= 1e-9 * max(sc.Y, 1e-300))
+    props.decreasing_lp_monotone(via(backend), sc)
 
 
 @pytest.mark.parametrize("backend", ["fd", "spectral"])
 @settings(max_examples=FEW)
 @given(sc=scenes(kinematics="finite"))
 def test_finite_strain_tends_to_small_strain_quadratically(backend, sc):
-    """Solutions scale with Ȳ; finite − small strain is O(Ȳ²): halving Ȳ quarters it."""
-    sc = sc.replace(gamma=sc.gamma if sc.gamma > 0 else 1.0)
-    d = []
-    for Y in (2e-3, 1e-3):
-        kw = dict(n=200) if backend == "fd" else dict(n=48)
-        a = solve(sc.replace(Y=Y), backend, **kw)
-        b = solve(sc.replace(Y=Y, kinematics="small"), backend, **kw)
-        R = np.asarray(a.R)
-        d.append(max(np.max(np.abs(a.eval(R)[k] - b.eval(R)[k])) for k in ("u", "p")))
-    if d[1] <= 1e-13:            # no deformation at all (e.g. p ≡ Ȳ): nothing to compare
-        return
-    assert 3.6 < d[0] / d[1] < 4.4, d
+    props.small_strain_limit(via(backend), sc)
 
 
 @settings(max_examples=FEW)
@@ -195,21 +146,10 @@ def test_dimensional_scaling_invariance(H, K, mu, nu, Yr, lp, g, rd, a, b, c):
         assert np.max(np.abs(u1.eval(R)[k] - u2.eval(R)[k])) <= 1e-9 * max(1.0, np.max(np.abs(u1.eval(R)[k])))
 
 
+@pytest.mark.parametrize("backend", ["fd", "fem", "collocation"])
 @settings(max_examples=FEW)
 @given(sc=scenes())
-def test_backends_agree_within_their_estimates(sc):
-    """fd, fem and collocation at tol 1e-6 against spectral at tol 1e-9 (an independent
-    method): every reported quantity within 3× the backend's own estimate of it plus the
-    reference's."""
-    from edema_verify.quantities import relative_differences, steady_quantities
-    ref = solve(sc, "spectral", tol=1e-9)      # (1e-10 is below spectral's rounding for u ≡ 0 at Γ̄ = 0)
-    R = np.linspace(0, 1, 2001)
-    r = steady_quantities(ref, R)
-    for backend in ("fd", "fem", "collocation"):
-        sol = solved(sc, backend, 1e-6)
-        if sol is None:
-            continue
-        d = relative_differences(steady_quantities(sol, R), r)
-        for k, v in d.items():            # every reported quantity, against its own estimate
-            allowed = 3 * sol.error_estimate[k] + ref.error_estimate[k] + 1e-10
-            assert v <= allowed, (backend, k, v, sol.error_estimate[k])
+def test_backends_agree_within_their_estimates(backend, sc):
+    """Every reported quantity within 3× the backend's own estimate of it (plus the reference's)
+    of an independent answer: exact in small strain, spectral at tol 1e-9 otherwise."""
+    props.agrees_with_reference(via(backend), sc)

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 from .checks import CHECKS, CheckFailed, NotApplicable
 
-__all__ = ["check_backend", "CheckResult", "KitReport", "parametrize_checks", "run_check", "CHECKS",
+__all__ = ["check_backend", "CheckResult", "KitReport", "parametrize_checks", "run_check", "as_pytest_outcome", "CHECKS",
            "MARKERS"]
 
 #: the pytest marker of each check (so ``-m convergence`` / ``-m properties`` select them)
@@ -118,6 +118,17 @@ def check_backend(backend, checks=None, quick=True, log=None) -> KitReport:
     return rep
 
 
+def as_pytest_outcome(r: CheckResult):
+    """Turn a check's result into pytest's: skip, xfail, fail (strict: an xpass fails), or pass."""
+    import pytest
+    if r.status == "skipped":
+        pytest.skip(r.reason)
+    if r.status == "xfail":
+        pytest.xfail(r.reason)
+    if r.status in ("failed", "xpass"):
+        pytest.fail(f"{r.name}: {r.reason}", pytrace=False)
+
+
 def parametrize_checks(backend, checks=None, quick=True):
     """A pytest decorator parametrizing a test over the kit's checks for ``backend``: the test
     receives ``check`` and calls it; failures fail, inapplicable checks skip, expected
@@ -126,13 +137,7 @@ def parametrize_checks(backend, checks=None, quick=True):
 
     def make(name):
         def check():
-            r = run_check(_backend(backend), name, quick)
-            if r.status == "skipped":
-                pytest.skip(r.reason)
-            if r.status == "xfail":
-                pytest.xfail(r.reason)
-            if r.status in ("failed", "xpass"):
-                pytest.fail(f"{name}: {r.reason}", pytrace=False)
+            as_pytest_outcome(run_check(_backend(backend), name, quick))
         check.__name__ = name
         return check
     names = list(checks or CHECKS)

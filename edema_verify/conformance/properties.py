@@ -54,12 +54,13 @@ def decreasing_lp_monotone(solve, sc):
 
 
 def small_strain_limit(solve, sc):
-    """Finite − small strain is O(Ȳ²): halving Ȳ quarters it (finite-strain backends)."""
+    """Finite − small strain is O(Ȳ²): halving Ȳ quarters it (finite-strain backends, at their
+    default resolution)."""
     sc = sc.replace(gamma=sc.gamma if sc.gamma > 0 else 1.0, kinematics="finite")
     d = []
-    for Y in (2e-3, 1e-3):
-        a = solve(sc.replace(Y=Y), tol=1e-9)
-        b = solve(sc.replace(Y=Y, kinematics="small"), tol=1e-9)
+    for Y in (2e-3, 1e-3):              # one fixed grid: its discretisation error must not differ between loads
+        a = solve(sc.replace(Y=Y))
+        b = solve(sc.replace(Y=Y, kinematics="small"))
         R = np.linspace(0, 1, 401)
         d.append(max(np.max(np.abs(a.eval(R)[k] - b.eval(R)[k])) for k in ("u", "p")))
     if d[1] <= 1e-13:

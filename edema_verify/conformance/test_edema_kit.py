@@ -1,7 +1,7 @@
 """The conformance kit as pytest items (collected by the plugin when ``--edema-backend`` is given)."""
 import pytest
 
-from edema_verify.conformance import CHECKS, MARKERS, run_check
+from edema_verify.conformance import CHECKS, MARKERS, as_pytest_outcome, run_check
 
 
 def pytest_generate_tests(metafunc):
@@ -16,10 +16,4 @@ def pytest_generate_tests(metafunc):
 
 def test_edema_conformance(request, edema_spec, edema_check):
     from edema_verify.api import get_backend
-    r = run_check(get_backend(edema_spec), edema_check, quick=not request.config.getoption("edema_full"))
-    if r.status == "skipped":
-        pytest.skip(r.reason)
-    if r.status == "xfail":
-        pytest.xfail(r.reason)
-    if r.status in ("failed", "xpass"):
-        pytest.fail(f"{edema_check}: {r.reason}", pytrace=False)
+    as_pytest_outcome(run_check(get_backend(edema_spec), edema_check, quick=not request.config.getoption("edema_full")))

@@ -67,17 +67,19 @@ class FEMMOLSystem:
         Lm = asm(BilinearForm(lambda u, v, w: w.x[0] ** 2 * lp(w.x[0]) * u * v), ib)
         self.w = asm(LinearForm(lambda v, w: w.x[0] ** 2 * v), ib)
         f = s.Y * asm(LinearForm(lambda v, w: w.x[0] ** 2 * lp(w.x[0]) * v), ib)
-        A = -(K + Lm)
         G = s.gamma
         if 0.0 < G < math.inf:
             fb = FacetBasis(mesh, el, facets="outer")
-            A = A - G * asm(BilinearForm(lambda u, v, w: u * v), fb)
-        A = A.tocsc()
+            Lm = Lm + G * asm(BilinearForm(lambda u, v, w: u * v), fb)
+        self._reaction = Lm.tocsr()
+        A = (-(K + Lm)).tocsc()
+        X = np.asarray(ib.global_coordinates()[0])           # (nel, nq)
+        self._dphi = np.stack([np.asarray(ib.basis[i][0].grad[0]) for i in range(self.edofs.shape[0])])
+        self._r2dx = ib.dx * X ** 2
         fo = s.forcing
         self.sourced = fo is not None and fo.mass is not None
         if self.sourced:                               # manufactured source: quadrature → load vector
             import scipy.sparse as sp
-            X = np.asarray(ib.global_coordinates()[0])       # (nel, nq)
             wdx = ib.dx * X ** 2
             rows, vals = [], []
             for i in range(self.edofs.shape[0]):
@@ -97,11 +99,23 @@ class FEMMOLSystem:
             self.free = np.arange(n)
         fr = self.free
         if math.isinf(G):
-            self.form = dirichlet_form(Mm[fr][:, fr], A[fr][:, fr], f[fr], self.w[fr], self.M, self.V)
+            self.form = dirichlet_form(Mm[fr][:, fr], A[fr][:, fr], f[fr], self.w[fr], self.M, self.V, self.apply)
             self.gradC = None
         else:
-            self.form = neumann_form(Mm, A, f, self.w, self.M)
+            self.form = neumann_form(Mm, A, f, self.w, self.M, self.apply)
             self.gradC = np.asarray(A.sum(axis=0)).ravel()    # ∇ of the constraint 1ᵀ(A p + f)
+
+    def apply(self, p):
+        """A p on the free unknowns with the stiffness in difference form: per element
+        p′ = Σ_j φ_j′ (p_j − p_0) (Σ_j φ_j′ = 0), then ∫ r² p′ φ_i′ scattered to the dofs."""
+        full = np.zeros(self.ndofs)
+        full[self.free] = p
+        e = self.edofs
+        diffs = full[e[1:]] - full[e[0]]                                  # (nloc − 1, nel)
+        grad = np.einsum("jeq,je->eq", self._dphi[1:], diffs)
+        local = np.einsum("ieq,eq->ie", self._dphi, grad * self._r2dx)
+        stiff = np.bincount(e.ravel(), local.ravel(), minlength=self.ndofs)
+        return -(stiff + self._reaction @ full)[self.free]
 
     def load(self, t, rate=False):
         """∫ r² q φ_i dr (``rate``: of ∂t q)."""
@@ -190,7 +204,7 @@ def solve_dynamic(scene, n, degree=2, rtol=1e-8, atol=None, name="fem"):
                     source=sysm.source if sysm.sourced else None, name=f"{name} (method of lines)")
     t2 = time.perf_counter()
     if sysm.gradC is not None:
-        drift = float(np.max(np.abs(sysm.constraint(res.y.T, res.t)))) / max(float(np.abs(sysm.f).sum()), 1e-300)
+        drift = float(np.max(np.abs(sysm.constraint(res.y.T, res.t)))) / max(float(np.abs(sysm.capillary).sum()), 1e-300)
         start = (f"consistent uniform p0 = {p0[0]:.6g} (u = 0)" if not scene.forced
                  else "prescribed p(r, 0), interpolated and shifted onto the constraint")
     else:

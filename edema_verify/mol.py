@@ -34,6 +34,9 @@ from .errors import ConvergenceError, Unsupported
 __all__ = ["MassForm", "neumann_form", "dirichlet_form", "onto_constraint", "integrate", "prepare", "banded_lu", "mass_bdf",
            "Trajectory", "check_forcing", "GAUSS3"]
 
+#: a step with h < COLLAPSE·t, COLLAPSE_STEPS times in a row, ends the integration (loudly)
+COLLAPSE, COLLAPSE_STEPS = 1e-8, 50
+
 #: 3-point Gauss–Legendre on [0, 1] (cell integrals of manufactured sources)
 GAUSS3 = ((1 - np.sqrt(3 / 5)) / 2, 0.5, (1 + np.sqrt(3 / 5)) / 2), (5 / 18, 8 / 18, 5 / 18)
 
@@ -61,14 +64,18 @@ def onto_constraint(A, f, p, extra=0.0):
 class MassForm:
     """𝓜 ẏ = K y + b + s(t) in y = (p, c) (b = (f, 0) enters only through y∞);
     ``state(p)`` is y with c = −wᵀp/V, and ``source(fq, fq_rate)`` maps a mass source
-    (its load vector, and a callable giving that of ∂t q) to s."""
+    (its load vector, and a callable giving that of ∂t q) to s. ``apply(p)``, if given,
+    is A p evaluated without the assembled matrix's cancellation (differences first):
+    the right-hand side then carries rounding eps·|p′| instead of eps·|p|/h² per row,
+    which at fine grids is what keeps BDF's error test above the noise."""
     mass: sp.csc_matrix
     K: sp.csc_matrix
     state: Callable
     source: Callable
+    apply: Callable | None = None
 
 
-def neumann_form(Mm, A, f, w, M) -> MassForm:
+def neumann_form(Mm, A, f, w, M, apply=None) -> MassForm:
     """Γ̄ < ∞ (and the fd cell scheme at any Γ̄): the constants span the null space of
     Mm − w wᵀ/V, so the DAE has index 1 with the hidden constraint 1ᵀ(A p + f + f_q) = 0
     (everything that enters leaves through r = 1). With y = (p, c),
@@ -83,10 +90,10 @@ def neumann_form(Mm, A, f, w, M) -> MassForm:
     A = sp.csc_matrix(A)
     rA = A.T @ np.ones(f.size)
     return _bordered(Mm, A, w, M, float(w.sum()), sp.csr_matrix(rA[None, :]), sp.csr_matrix((1, 1)),
-                     lambda fq, fq_rate: np.concatenate([fq, [-float(np.sum(fq_rate()))]]))
+                     lambda fq, fq_rate: np.concatenate([fq, [-float(np.sum(fq_rate()))]]), apply)
 
 
-def dirichlet_form(Mm, A, f, w, M, V) -> MassForm:
+def dirichlet_form(Mm, A, f, w, M, V, apply=None) -> MassForm:
     """Γ̄ = ∞ with p(1) = 0 imposed (fem): the free block of Mm − w wᵀ/V is regular
     (1 is not in the test space), the system is an ODE in y = (p, c),
 
@@ -94,10 +101,10 @@ def dirichlet_form(Mm, A, f, w, M, V) -> MassForm:
 
     the second row being c = −wᵀp/V differentiated (linear, kept to rounding)."""
     return _bordered(Mm, A, w, M, V, sp.csr_matrix(w[None, :] / V), sp.csr_matrix([[1.0]]),
-                     lambda fq, fq_rate: np.concatenate([fq, [0.0]]))
+                     lambda fq, fq_rate: np.concatenate([fq, [0.0]]), apply)
 
 
-def _bordered(Mm, A, w, M, V, row, corner, source) -> MassForm:
+def _bordered(Mm, A, w, M, V, row, corner, source, apply=None) -> MassForm:
     """𝓜 = [[Mm/M, w/M], [row, corner]], K = [[A, 0], [0, 0]], y = (p, c), c = −wᵀp/V."""
     mass = sp.bmat([[sp.csc_matrix(Mm) / M, sp.csc_matrix(w[:, None] / M)], [row, corner]], format="csc")
     K = sp.bmat([[sp.csc_matrix(A), None], [None, sp.csc_matrix((1, 1))]], format="csc")
@@ -105,7 +112,7 @@ def _bordered(Mm, A, w, M, V, row, corner, source) -> MassForm:
     def state(p):
         return np.concatenate([p, [-float(w @ p) / V]])
 
-    return MassForm(mass, K, state, source)
+    return MassForm(mass, K, state, source, apply)
 
 
 @functools.lru_cache(maxsize=None)
@@ -133,6 +140,18 @@ def mass_bdf():
         def _factor(self, A):
             self.nlu += 1
             return banded_lu(A)
+
+        def _step_impl(self):
+            ok, message = super()._step_impl()
+            if ok and self.h_abs < COLLAPSE * abs(self.t):
+                self._small = getattr(self, "_small", 0) + 1
+                if self._small >= COLLAPSE_STEPS:
+                    return False, (f"the step size collapsed (h/t < {COLLAPSE:g} for {COLLAPSE_STEPS} steps "
+                                   f"at t = {self.t:.3g}): rtol is below the rounding floor of this grid; "
+                                   "loosen rtol or use fewer cells")
+            else:
+                self._small = 0
+            return ok, message
 
     return MassBDF
 
@@ -198,10 +217,18 @@ def integrate(form: MassForm, p0, p_inf, t_end, rtol, atol, source=None, name="m
         lu = banded_lu(mass)
     except (RuntimeError, ZeroDivisionError, FloatingPointError) as exc:
         raise ConvergenceError(f"{name}: the mass matrix cannot be factorised ({exc})") from None
-    if source is None:
-        rhs = lambda t, z: lu.solve(K @ z)
+    if form.apply is None:
+        Kz = K.__matmul__
     else:
-        rhs = lambda t, z: lu.solve(K @ z + rs * source(t)[perm])
+        inv = np.argsort(perm)
+
+        def Kz(z):
+            y = z[inv]
+            return rs * np.append(form.apply(y[:-1]), 0.0)[perm]
+    if source is None:
+        rhs = lambda t, z: lu.solve(Kz(z))
+    else:
+        rhs = lambda t, z: lu.solve(Kz(z) + rs * source(t)[perm])
     try:
         res = solve_ivp(rhs, (0.0, float(t_end)), (form.state(np.asarray(p0, dtype=float)) - y_inf)[perm],
                         method=mass_bdf(), mass=mass, jac=K, rtol=rtol, atol=atol, dense_output=True)

@@ -171,3 +171,47 @@ def test_mass_form_is_sparse_and_integrates_like_the_dense_ode(k):
     Y = tr.states(t)                  # the extra unknown c keeps its definition c = −wᵀp/V
     c_def = np.array([form.state(Y[:-1, j])[-1] for j in range(t.size)])
     assert np.max(np.abs(Y[-1] - c_def)) <= 1e-12 * np.max(np.abs(Y[:-1])), name
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_fem_stiffness_in_difference_form_is_the_assembled_matrix(k):
+    """FEMMOLSystem.apply (differences first) equals A p to rounding, and on a fine grid
+    its rounding noise is far below the assembled product's eps·|p|/h² (what let BDF's
+    step size collapse at 6·10⁴ P2 unknowns and rtol 1e-8)."""
+    name, sysm = list(_systems())[k]
+    fr = sysm.free
+    x = sysm._locs[fr]
+    p = np.cos(3 * x) + 2.0
+    A = sysm.A[fr][:, fr]
+    assert np.max(np.abs(sysm.apply(p) - A @ p)) <= 1e-13 * np.max(np.abs(A @ p)) * x.size
+    from edema_verify.backends.fem_dynamic import FEMMOLSystem
+    from edema_verify.grids import layer_grid
+    from edema_verify.scene import named_scene
+    sc = named_scene("fig5", t_end=1.0)
+    fine = FEMMOLSystem(sc, layer_grid(sc, 20000), 2)
+    fr = fine.free
+    xf = fine._locs[fr]
+    Af = fine.A[fr][:, fr]
+    smooth, big = np.round(np.cos(3 * xf) * 2.0 ** 20) / 2.0 ** 20, 1e3 * np.ones(xf.size)
+    # big + smooth is exact in binary; A (big + smooth) = A smooth − L big away from r = 1
+    # (the stiffness kills constants): the assembled product's own rounding is
+    # eps·1e3·r²/h there, the difference form's is eps·|p′|·r²
+    ref = Af @ smooth - fine._reaction[fr][:, fr] @ big
+    inner = xf < 0.9
+    noise_diff = np.max(np.abs(fine.apply(big + smooth) - ref)[inner])
+    noise_asm = np.max(np.abs(Af @ (big + smooth) - ref)[inner])
+    assert noise_diff < 1e-2 * noise_asm, (noise_diff, noise_asm)
+
+
+def test_step_size_collapse_fails_loudly():
+    """A right-hand side noisier than rtol allows (as an assembled fine-grid stiffness
+    is) makes BDF's steps collapse; integrate raises instead of grinding on."""
+    from edema_verify.errors import ConvergenceError
+    from edema_verify.mol import integrate
+    name, sysm = list(_systems())[1]
+    form = sysm.form
+    rng = np.random.default_rng(1)
+    A = sysm.A[sysm.free][:, sysm.free]
+    form.apply = lambda p: A @ p * (1 + 1e-4 * rng.standard_normal(p.size))
+    with pytest.raises(ConvergenceError, match="step size collapsed"):
+        integrate(form, sysm.consistent_start(), sysm.steady(), 1.0, 1e-10, 1e-13)

@@ -399,8 +399,9 @@ class SpectralBackend(Backend):
         r = c_k/c_{k−1} the observed decay over the last N_{k−1} − N_{k−2} points (the
         worst over the quantities above rounding), geometric convergence in N predicts
         the next decay r^q, q = (N_k − N_{k−1})/(N_{k−1} − N_{k−2}), so the error of the
-        accepted answer N_k is c_k r^q/(1 − r^q) (measured effectivity 1.7–3: convergence
-        keeps accelerating, so the remainder over-estimates and needs no safety factor). Needs r ≤ 1/2; rounding
+        accepted answer N_k is c_k r^q/(1 − r^q); where the decay before was slower per
+        point (a layer not yet resolved), that slower rate predicts instead (measured
+        effectivity 1.5–3: no safety factor on top). Needs r ≤ 1/2; rounding
         (∝ N²·eps) floors every estimate. If the changes level off above tol, the solve
         fails loudly."""
         from edema_verify.quantities import estimate_record, probe, relative_differences, steady_quantities, worst
@@ -432,11 +433,16 @@ class SpectralBackend(Backend):
                 c1, c2 = changes[-2], changes[-1]
                 live = [k for k in c2 if c1[k] > 10 * noise]
                 r = max((c2[k] / c1[k] for k in live), default=0.0)
-                Ns = [x.resolution["points_per_piece"] for x in sols[-3:]]
-                q = (Ns[2] - Ns[1]) / max(Ns[1] - Ns[0], 1)
+                Ns = [x.resolution["points_per_piece"] for x in sols[-4:]]
+                q = (Ns[-1] - Ns[-2]) / max(Ns[-2] - Ns[-3], 1)
+                rn = r ** q
+                if len(changes) >= 3 and len(Ns) == 4:
+                    # a decay that slowed down (pre-asymptotic layers): predict with the slower rate
+                    c0 = changes[-3]
+                    r0 = max((c1[k] / c0[k] for k in live if c0[k] > 10 * noise), default=0.0)
+                    rn = max(rn, r0 ** ((Ns[-1] - Ns[-2]) / max(Ns[-3] - Ns[-4], 1)))
                 est = None
-                if r <= 0.5:        # no SAFETY factor: the remainder of an accelerating sequence over-estimates
-                    rn = r ** q
+                if r <= 0.5 and rn < 1.0:   # no SAFETY factor: the remainder of an accelerating sequence over-estimates
                     est = {k: max(c2[k] * rn / (1.0 - rn), noise) for k in c2}
                 elif max(worst(c1), worst(c2)) <= tol / (10.0 * SAFETY):
                     # changes far below tol but not decaying: rounding noise (e.g. u ≡ 0 at

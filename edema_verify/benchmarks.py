@@ -28,14 +28,16 @@ PEER_TOLS = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]
 
 
 def timed(fn, repeats):
-    """(result, median seconds) over ``repeats`` calls after one warm-up."""
+    """(result, median seconds) over ``repeats`` calls after one warm-up; the result is
+    that of the run closest to the median, so its own setup/solve times belong to it."""
     fn()
-    ts, out = [], None
+    runs = []
     for _ in range(max(1, repeats)):
         t0 = time.perf_counter()
         out = fn()
-        ts.append(time.perf_counter() - t0)
-    return out, statistics.median(ts)
+        runs.append((time.perf_counter() - t0, out))
+    med = statistics.median(t for t, _ in runs)
+    return min(runs, key=lambda r: abs(r[0] - med))[1], med
 
 
 def reference(scene):

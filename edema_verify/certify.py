@@ -58,6 +58,7 @@ SAFETY = 1.5
 SAFETY_EXT = 1.25      # extrapolated answers (the order of E is not checked within one triple)
 ROUND_REL = 1e-11
 MARGIN = 2.0           # predictions aim at tol / MARGIN
+PAIR_SLACK = 2.0       # a predicted pair's estimate is at least its prediction / PAIR_SLACK
 RTOL_FACTOR = 0.05     # dynamic: integrator rtol = RTOL_FACTOR · tol
 
 
@@ -147,9 +148,12 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
         level += 1
         if len(seq) == 2 and predicted is not None:      # a predicted pair: ratio verified on the triple before
             d2 = Q.diff(seq[-2], seq[-1])
-            est = {k: SAFETY * v / (top - 1.0) for k, v in d2.items()}
+            pair = {k: SAFETY * v / (top - 1.0) for k, v in d2.items()}
             floor = max(ROUND_REL, 1e-3 * tol)
-            agrees = all(est[k] <= 4.0 * predicted[k] or d2[k] <= floor for k in est)
+            agrees = all(pair[k] <= 4.0 * predicted[k] or d2[k] <= floor for k in pair)
+            # a pair difference well below the verified prediction may be a lucky crossing
+            # (irregular convergence, e.g. a boundary flux): the prediction bounds it from below
+            est = {k: max(pair[k], predicted[k] / PAIR_SLACK) for k in pair}
             record("predicted pair", seq, est, agrees_with_prediction=agrees)
             if agrees and worst(est) <= tol:
                 return finish(seq[-1], est, "richardson (pair at the predicted grid; ratio verified on the "

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["strains", "stresses", "stress_derivatives", "radial_strain_from_stress", "fluid_coefficients",
+__all__ = ["CENTRE", "centre_regular", "strains", "stresses", "stress_derivatives", "radial_strain_from_stress", "fluid_coefficients",
            "fluid_derivatives", "cauchy_stresses", "derived", "periphery_maxima", "DERIVED_KEYS"]
 
 
@@ -29,6 +29,21 @@ def strains(R, u, du):
     R = np.asarray(R, dtype=float)
     safe = np.where(R > 0, R, 1.0)
     return du, np.where(R > 0, u / safe, du)
+
+
+#: below this radius u/R is taken from the regular expansion (:func:`centre_regular`)
+CENTRE = 1e-4
+
+
+def centre_regular(R, u, du, du0):
+    """u with u/R replaced, for 0 < R < CENTRE, by the regular expansion of an odd u:
+    u/R = (2u′(0) + u′(R))/3 + O(R⁴) (u = aR + bR³ + …). A quotient of two tiny numbers
+    would carry the evaluation's absolute rounding ÷ R (1e-10 of the strain at R ≈ 1e-7)."""
+    R = np.asarray(R, dtype=float)
+    near = (R > 0) & (R < CENTRE)
+    if not np.any(near):
+        return u
+    return np.where(near, R * (2.0 * du0 + du) / 3.0, u)
 
 
 def _dilation_minus_one(er, et):

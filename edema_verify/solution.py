@@ -118,7 +118,10 @@ class Solution:
         R = np.asarray(R, dtype=float)
         e = self.eval(R)
         s = self.scene
-        return physics.derived(R, e["u"], e["du"], e["p"], s.lam, s.mu, s.kinematics)
+        u = e["u"]
+        if np.any((R > 0) & (R < physics.CENTRE)):
+            u = physics.centre_regular(R, u, e["du"], self.eval(np.array([0.0]))["du"][0])
+        return physics.derived(R, u, e["du"], e["p"], s.lam, s.mu, s.kinematics)
 
     def outflow(self) -> float:
         """The Lagrangian outflow through R = 1, −m̂ p′(1). For Γ̄ ≤ 1 it is evaluated as

@@ -3,6 +3,7 @@ it, deliberately broken backends are each caught by a named check, and result fi
 without Python are graded."""
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -202,7 +203,39 @@ def test_references_verb_writes_the_benchmark_set(tmp_path, capsys):
     assert "index.json" in files and any(f.startswith("named/fig3_") for f in files)
     assert any(f.startswith("stiff/") for f in files) and "manufactured/small-smooth_forcing.c" in files
     c = (out / "manufactured" / "small-smooth_forcing.c").read_text()
-    assert "double mass_source_q" in c and "cos(" in c
+    assert "double mass_source_q(double R, double L_p)" in c and "cos(" in c
     first = next(f for f in files if f.startswith("named/fig3_") and f.endswith(".json"))
     e = json.loads((out / first).read_text())
     assert set(e["error_bars"]) >= {"p", "u", "J", "strain_r"} and len(e["R"]) == len(e["fields"]["p"])
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+@pytest.mark.parametrize("name", ["small-jump", "finite-smooth"])
+def test_forcing_in_c_compiles_and_is_the_suites_forcing(tmp_path, name):
+    """The C a user pastes compiles as written and evaluates to the forcing the suite
+    solves with (and the Python printout does too)."""
+    import subprocess
+    from edema_verify.conformance.references import PREAMBLE, forcing_code
+    from edema_verify.manufactured.cases import case
+    c = case(name)
+    code = forcing_code(c)
+    R = np.array([0.05, 0.3, 0.7, 0.95])
+    Lp = c.scene.lp_at(R)
+    calls = "".join(f'    printf("%.17g %.17g\\n", mass_source_q({float(r)!r}, {float(lp)!r}), body_force_b({float(r)!r}));\n'
+                    for r, lp in zip(R, Lp)) if code["body_force_b"]["args"] == ["R"] else None
+    assert calls is not None, code["body_force_b"]["args"]
+    src = tmp_path / "forcing.c"
+    src.write_text(PREAMBLE["c"] + "#include <stdio.h>\n" + "\n".join(v["c"] for v in code.values())
+                   + "\nint main(void)\n{\n" + calls + "    return 0;\n}\n")
+    exe = tmp_path / "forcing"
+    cc = subprocess.run(["cc", "-O0", "-o", str(exe), str(src), "-lm"], capture_output=True, text=True)
+    assert cc.returncode == 0, cc.stderr
+    got = np.array([[float(x) for x in line.split()] for line in
+                    subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.splitlines()])
+    fo = c.scene.forcing
+    assert np.allclose(got[:, 0], fo.mass(R, Lp, 0.0), rtol=1e-12, atol=1e-14)
+    assert np.allclose(got[:, 1], fo.momentum(R, 0.0), rtol=1e-12, atol=1e-14)
+    ns = {}
+    exec(PREAMBLE["python"] + "\n\n".join(v["python"] for v in code.values()), ns)
+    assert np.allclose([ns["mass_source_q"](r, lp) for r, lp in zip(R, Lp)], got[:, 0], rtol=1e-13)
+

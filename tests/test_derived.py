@@ -64,3 +64,25 @@ def test_spectral_derived_fields_at_the_hard_points(reference):
     d = _pointwise(solve(sc, "spectral", n=40), ref, POINTS)
     for k in DERIVED:
         assert np.max(d[k]) <= 1e-10, (k, d[k])
+
+
+def test_centre_regular_is_exact_for_odd_cubics_and_quiets_u_over_R():
+    """u/R near R = 0 comes from (2u′(0) + u′(R))/3, exact for u = aR + bR³; every answer's
+    strain_t then stays at strain_t(0) to rounding inside R ≤ 1e-7 (a quotient of the
+    evaluated u by R had carried ~1e-10 of the strain at R ≈ 1e-7 for the spectral
+    reference and the closed form; fd's and fem's discrete u′ varies at O(h²) there)."""
+    from edema_verify import physics
+    R = np.array([0.0, 1e-9, 1e-6, 5e-5, 2e-4])
+    a, b = 0.05, -0.3
+    u, du = a * R + b * R ** 3, a + 3 * b * R ** 2
+    v = physics.centre_regular(R, u, du, a)
+    inside = (R > 0) & (R < physics.CENTRE)
+    assert np.allclose(v[inside] / R[inside], a + b * R[inside] ** 2, rtol=1e-15, atol=0)
+    assert np.array_equal(v[~inside], u[~inside])
+    from edema_verify.api import solve
+    from edema_verify.scene import named_scene
+    for s in (solve(named_scene("fig3"), "spectral", n=48),
+              exact_solution(named_scene("fig3", kinematics="small", gamma=1.0))):
+        F = s.fields(np.array([0.0, 1e-9, 1e-8, 3e-8, 1e-7]))       # b R² < 1e-14 here
+        scale = np.max(np.abs(s.fields(np.linspace(0, 1, 201))["strain_t"]))
+        assert np.max(np.abs(F["strain_t"] - F["strain_t"][0])) <= 1e-12 * scale, s.backend

@@ -58,20 +58,32 @@ def _steady_entry(scene, label, points):
 
 
 def forcing_code(case) -> dict:
-    """The forcing of a manufactured case as C, Octave/Matlab, Python and LaTeX (sympy printers)."""
+    """The forcing of a manufactured case as functions of R (and L_p where it enters) in C,
+    Octave/Matlab and Python, and as LaTeX (sympy printers, common subexpressions shared)."""
     import sympy as sp
     from ..manufactured import symbolic
     sc = case.scene
     q, b, _ = symbolic.forcing_expressions(case.u, case.p, sc.kinematics, sc.lam, sc.mu, sc.Y)
     out = {}
     for name, expr in (("mass_source_q", q), ("body_force_b", b), ("u_exact", case.u), ("p_exact", case.p)):
-        subs, (red,) = sp.cse([sp.nsimplify(expr, rational=False)])
+        expr = sp.nsimplify(expr, rational=False)
+        args = sorted((str(x) for x in expr.free_symbols), key=lambda a: (a != "R", a)) or ["R"]
+        subs, (red,) = sp.cse([expr])
+        c_body = "".join(f"    double {s} = {sp.ccode(v)};\n" for s, v in subs)
+        m_body = "".join(f"  {s} = {sp.octave_code(v)};\n" for s, v in subs)
+        p_body = "".join(f"    {s} = {sp.pycode(v)}\n" for s, v in subs)
         out[name] = {
-            "c": "\n".join([f"double {s} = {sp.ccode(v)};" for s, v in subs] + [f"double {name} = {sp.ccode(red)};"]),
-            "octave": "\n".join([f"{s} = {sp.octave_code(v)};" for s, v in subs] + [f"{name} = {sp.octave_code(red)};"]),
-            "python": "\n".join([f"{s} = {sp.pycode(v)}" for s, v in subs] + [f"{name} = {sp.pycode(red)}"]),
+            "args": args,
+            "c": f"double {name}({', '.join('double ' + a for a in args)})\n{{\n{c_body}    return {sp.ccode(red)};\n}}",
+            "octave": f"function out = {name}({', '.join(args)})\n{m_body}  out = {sp.octave_code(red)};\nend",
+            "python": f"def {name}({', '.join(args)}):\n{p_body}    return {sp.pycode(red)}",
             "latex": sp.latex(expr)}
     return out
+
+
+#: first lines of each forcing file: what the functions need
+PREAMBLE = {"c": "#include <math.h>\n", "octave": "1;  % a script file of functions\n", "python": "import math\n",
+            "latex": ""}
 
 
 def _write(path_noext, entry, files, root):
@@ -149,6 +161,7 @@ def write_references(out, quick=False, log=None):
             for lang, ext in (("c", "c"), ("octave", "m"), ("python", "py"), ("latex", "tex")):
                 path = os.path.join(tmp, "manufactured", f"{name}_forcing.{ext}")
                 with open(path, "w") as fh:
+                    fh.write(PREAMBLE[lang] + ("\n" if PREAMBLE[lang] else ""))
                     for k, v in code.items():
                         fh.write(("% " if ext in ("m", "tex") else "# " if ext == "py" else "// ") + k + "\n")
                         fh.write(v[lang] + "\n\n")

@@ -1,0 +1,57 @@
+"""Periphery maxima (Fig 4): against Γ̄ for the paper; for a scene, its maxima and, when Γ̄ is
+finite, their dependence on Γ̄ around it (Robin content, left out at Γ̄ = ∞)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core import Part, Section
+from ..figures import fig4
+from ..tasks import periphery_task
+
+
+class Periphery(Section):
+    name = "periphery"
+    title = "Periphery maxima (Fig 4)"
+    needs = "a steady scene with a damaged core (the maxima are over R_damage < R ≤ 1)"
+    cost = 6.0
+
+    def leave_out(self, ctx):
+        if ctx.paper:
+            return None
+        if ctx.scene.regime != "steady":
+            return "the scene is dynamic"
+        return None
+
+    def build(self, ctx):
+        from ...scene import named_scene
+        if ctx.paper:
+            g = list(np.logspace(-2, 2, 9 if ctx.quick else 41))
+            rows = ctx.map(periphery_task, [named_scene("fig3", gamma=x) for x in g])
+            fig4(rows, ctx.path("fig4.png"))
+            ctx.data["fig4"] = rows
+            return Part("fd at tol 1e-6 (certified in every periphery maximum).",
+                        figures=[("fig4.png", "Fig 4: maximum compressive stress (black) and stretch (blue) over "
+                                              "0.2 < R ≤ 1 against Γ̄")],
+                        tables=[(ctx.csv("fig4.csv", rows), "periphery maxima against Γ̄")])
+        sc = ctx.scene
+        own = periphery_task(sc, "fd", 1e-8)
+        lo = sc.edges[0] if sc.edges else 0.0
+        md = [f"Over {lo:g} < R ≤ 1 (fd, tol 1e-8, certified ≤ {own['estimate']:.1e}):", "",
+              "| quantity | value |", "|---|---|"]
+        md += [f"| {k} | {own[k]:.8g} |" for k in ("max_compressive_stress_r", "max_compressive_stress_t",
+                                                   "max_stretch_r", "max_stretch_t")]
+        part = Part("\n".join(md), tables=[(ctx.csv("periphery.csv", [own]), "periphery maxima")])
+        if math.isinf(sc.gamma) or sc.gamma == 0.0:
+            md.append("")
+            md.append("No Γ̄ sweep: Γ̄ = " + ("∞ (Dirichlet p(1) = 0)" if math.isinf(sc.gamma) else "0 (no drainage)"))
+            part.markdown = "\n".join(md)
+            return part
+        g = list(sc.gamma * np.logspace(-2, 2, 5 if ctx.quick else 17))
+        rows = ctx.map(periphery_task, [sc.replace(gamma=x) for x in g])
+        fig4(rows, ctx.path("periphery_gamma.png"), title=f"{ctx.spec.label}: periphery maxima against Γ̄",
+             ylabel=f"max compressive stress, ${lo:g}<R\\leq 1$")
+        part.figures.append(("periphery_gamma.png", f"periphery maxima for Γ̄ from {g[0]:.3g} to {g[-1]:.3g}"))
+        part.tables.append((ctx.csv("periphery_gamma.csv", rows), "periphery maxima against Γ̄"))
+        return part

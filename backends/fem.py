@@ -79,10 +79,27 @@ class FEMSystem:
         c = np.broadcast_to(E[None, :, :], (nl, nl, m.nel)).ravel()
         rows = np.concatenate([r, r, r + nd, r + nd])
         cols = np.concatenate([c, c + nd, c, c + nd])
-        keep = ~np.isin(rows, self.D)
-        self._rows = np.concatenate([rows[keep], self.D])
-        self._cols = np.concatenate([cols[keep], self.D])
-        self._keep = keep
+        # Dirichlet rows: their element entries stay in the pattern as explicit zeros (a
+        # boolean compaction would copy every entry on every Jacobian), the identity is appended;
+        # the Robin entries (p_end, p_end) and (p_end, u_end) are appended too
+        self._drop = np.flatnonzero(np.isin(rows, self.D))
+        e = self.end
+        self._robin = 0.0 < s.gamma < math.inf
+        extra_r = [nd + e, nd + e] if self._robin else []
+        extra_c = [nd + e, e] if self._robin else []
+        self._nblock = rows.size
+        self._nnz_all = rows.size + self.D.size + len(extra_r)
+        # the CSC structure, built once per mesh and boundary set (both Newton stages share it):
+        # entry k of the COO list adds into slot inv[k]
+        cache = m.__dict__.setdefault("_csc_patterns", {})
+        key = (tuple(int(d) for d in self.D), self._robin)
+        if key not in cache:
+            rr = np.concatenate([rows, self.D, extra_r]).astype(np.int64)
+            cc = np.concatenate([cols, self.D, extra_c]).astype(np.int64)
+            uniq, inv = np.unique(cc * self.N + rr, return_inverse=True)
+            cache[key] = (inv, (uniq % self.N).astype(np.int32),
+                          np.searchsorted(uniq // self.N, np.arange(self.N + 1)).astype(np.int32))
+        self._inv, self._indices, self._indptr = cache[key]
 
     def _state(self, x):
         m = self.mesh
@@ -126,17 +143,20 @@ class FEMSystem:
         Kup = m.block(c_vd=R2 * c)
         Kpu = m.block(c_dd=R2 * m_r * dp, c_dv=R * m_t * dp, c_vd=-R2 * L * J_r, c_vv=-R * L * J_t)
         Kpp = m.block(c_dd=R2 * mm, c_vv=R2 * J * self.Lp)
-        data = np.concatenate([np.broadcast_to(K, Kuu.shape).ravel() for K in (Kuu, Kup, Kpu, Kpp)])
-        data = np.concatenate([data[self._keep], np.ones(self.D.size)])
-        A = sp.csc_matrix((data, (self._rows, self._cols)), shape=(self.N, self.N))
-        G = s.gamma
-        if 0.0 < G < math.inf:
-            e = self.end
+        data = np.empty(self._nnz_all)
+        k = Kuu.size
+        for i, K in enumerate((Kuu, Kup, Kpu, Kpp)):
+            data[i * k:(i + 1) * k] = np.broadcast_to(K, Kuu.shape).ravel()
+        data[self._drop] = 0.0
+        data[self._nblock:self._nblock + self.D.size] = 1.0
+        if self._robin:
+            e, G = self.end, s.gamma
             _, _, c1 = physics.fluid_coefficients(0.0 * x[e], x[e], kin)
             _, _, (_, c1_t) = physics.fluid_derivatives(0.0 * x[e], x[e], kin)
-            extra = sp.csc_matrix(([c1 * G, G * c1_t * (x[nd + e] - s.terms.p_outer)], ([nd + e, nd + e], [nd + e, e])),
-                                  shape=(self.N, self.N))
-            A = A + extra
+            data[-2:] = [c1 * G, G * c1_t * (x[nd + e] - s.terms.p_outer)]
+        A = sp.csc_matrix((np.bincount(self._inv, weights=data, minlength=self._indices.size), self._indices,
+                           self._indptr), shape=(self.N, self.N))
+        A.has_sorted_indices = True
         return A
 
     def admissible(self, x):

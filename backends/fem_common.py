@@ -138,7 +138,7 @@ class DerivativeRecovery:
         xs = ((Xg[patch] - self.m[:, None, None]) / self.h[:, None, None]).reshape(nel, -1)    # (nel, 3G)
         V = xs[..., None] ** np.arange(d + 2)                                                   # (nel, 3G, d+2)
         ys = D[:, patch].reshape(vals.shape[0], nel, -1)                                        # (k, nel, 3G)
-        distinct = np.array([np.unique(pe).size for pe in patch]) * g.size
+        distinct = (1 + np.count_nonzero(np.diff(patch, axis=1), axis=1)) * g.size     # patch rows ascend
         full = distinct >= d + 2
         self.coef = np.zeros((vals.shape[0], nel, d + 2))
         A = np.einsum("eki,ekj->eij", V[full], V[full])

@@ -21,7 +21,7 @@ import numpy as np
 from .quantities import estimated, relative_differences, steady_quantities, worst
 
 __all__ = ["timed", "reference", "work_precision", "peer_ratios", "scaling", "dynamic_certification",
-           "effectivity_summary", "EFF_FLOOR"]
+           "effectivity_summary", "compare_steady", "EFF_FLOOR"]
 
 EFF_FLOOR = 1e-12
 PEER_TOLS = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]
@@ -41,12 +41,14 @@ def timed(fn, repeats):
 
 
 def reference(scene):
-    """(reference answer, its relative accuracy, description): exact in small strain, else
-    spectral at N = 64 per piece (accuracy: its difference to N = 48)."""
+    """(reference answer, its relative accuracy, description): exact in small strain
+    (accuracy: its measured rounding, at least 1e-13), else spectral at N = 64 per piece
+    (accuracy: its difference to N = 48)."""
     from .api import solve
     if scene.kinematics == "small" and not scene.forced:
-        from .exact import exact_solution
-        return exact_solution(scene), 1e-13, "closed-form small-strain solution"
+        from .exact import ExactSmallStrain, exact_solution
+        acc = max(worst(ExactSmallStrain(scene).uncertainty(_probe(scene))), 1e-13)
+        return exact_solution(scene), acc, f"closed-form small-strain solution (rounding ≤ {acc:.0e})"
     a, b = solve(scene, "spectral", n=64), solve(scene, "spectral", n=48)
     P = np.linspace(0, 1, 4001)
     acc = worst(relative_differences(steady_quantities(b, P), steady_quantities(a, P)))
@@ -60,6 +62,42 @@ def _probe(scene, sol=None):
         P.append(probe(sol))
     P = np.unique(np.concatenate(P))
     return P[(P >= 0) & (P <= 1)]
+
+
+def compare_steady(scene, backends, tol, extra_probe=()):
+    """Every backend that serves a steady scene solved at ``--tol`` (plus the closed form in
+    small strain), compared pairwise in every reported quantity over the union of their
+    probes. Returns (rows, unsupported, failed): rows {a, b, max, within_estimates, <quantity>:
+    relative difference}, where within_estimates is max ≤ the sum of the two estimates;
+    unsupported and failed map a backend to its refusal or its loud failure."""
+    from .api import get_backend
+    from .errors import ConvergenceError, Unsupported
+    from .quantities import probe
+    sols, unsupported, failed = {}, {}, {}
+    for b in backends:
+        be = get_backend(b)
+        try:
+            be.check(scene)
+            sols[b] = be.solve(scene, tol=tol)
+        except Unsupported as exc:
+            unsupported[b] = str(exc)
+        except ConvergenceError as exc:
+            failed[b] = str(exc)
+    if scene.kinematics == "small" and not scene.forced:
+        from .exact import exact_solution
+        sols["exact"] = exact_solution(scene)
+    rows = []
+    if sols:
+        P = np.unique(np.concatenate([probe(s) for s in sols.values() if hasattr(s, "R")] + [np.asarray(extra_probe, float)]))
+        Q = {k: steady_quantities(s, P) for k, s in sols.items()}
+        names = list(sols)
+        est = {k: s.error_estimate["relative"] if s.error_estimate else 1e-12 for k, s in sols.items()}
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                d = relative_differences(Q[a], Q[b])
+                rows.append({"a": a, "b": b, "max": max(d.values()), "within_estimates": max(d.values()) <= est[a] + est[b],
+                             **d})
+    return rows, unsupported, failed
 
 
 def true_errors(sol, ref, scene):

@@ -13,6 +13,12 @@ for Lp = 1e6 and nothing cancels for Lp → 0:
   (the core: sinh(kr)/(kr)); integrals in closed form via stable series;
 * k·width > 1: exponentials e^{k(r−c)} c/r and e^{−k(r−a)} a/r, normalised at the
   layer end where they peak; ∫ s² w ds = [s² w′]/k² (w solves the ODE).
+
+Where Lp̄ is small, p = Y − w and ∫ s² p = Y r³/3 − ∫ s² w cancel (p ~ Lp̄ Y): the
+absolute rounding is eps·Y, i.e. eps·Y/max|p| relative. The evaluation therefore runs
+in extended precision (``numpy.longdouble``, eps 1.1e-19 on x86-64) and returns float64;
+:meth:`ExactSmallStrain.uncertainty` measures what remains: the float64 evaluation's
+difference to the extended one, scaled by the ratio of the two epsilons (×10).
 """
 from __future__ import annotations
 
@@ -24,25 +30,27 @@ import numpy as np
 __all__ = ["ExactSmallStrain", "exact_small_strain", "exact_solution", "LaplaceReference"]
 
 _SWITCH = 1.0
-_N = np.arange(1, 13)
-_FACT_ODD = np.array([math.factorial(2 * n + 1) for n in _N], dtype=float)
+_N = np.arange(1, 15)
+_FACT_ODD = np.array([math.factorial(2 * n + 1) for n in _N], dtype=np.longdouble)
+#: working precision of the closed form
+WORK = np.longdouble
 
 
 def _i1_over_x(y):
     """i₁(y)/y = (y cosh y − sinh y)/y³ for |y| ≤ 1 (series; 1/3 at 0)."""
-    y2 = np.asarray(y, dtype=float)[..., None] ** 2
-    return np.sum(2 * _N * y2 ** (_N - 1) / _FACT_ODD, axis=-1)
+    y2 = np.asarray(y)[..., None] ** 2
+    return np.sum(2 * _N * y2 ** (_N - 1) / _FACT_ODD.astype(y2.dtype), axis=-1)
 
 
 def _sinhc(x):
-    x = np.asarray(x, dtype=float)
+    x = np.asarray(x)
     safe = np.where(x == 0, 1.0, x)
-    return np.where(np.abs(x) < 1e-8, 1.0 + x * x / 6.0, np.sinh(safe) / safe)
+    return np.where(np.abs(x) < 1e-10, 1.0 + x * x / 6.0, np.sinh(safe) / safe)
 
 
 def _scaled_i1(x, shift):
     """e^{−shift} i₁(x), i₁(x) = (x cosh x − sinh x)/x², stable for 0 ≤ x ≤ shift."""
-    x = np.asarray(x, dtype=float)
+    x = np.asarray(x)
     small = x <= 0.5
     xs = np.where(small, x, 1.0)
     xl = np.where(small, 1.0, x)
@@ -54,16 +62,16 @@ def _scaled_i1(x, shift):
 class _Layer:
     """Basis of the homogeneous solutions w on [a, c] with value, derivative, ∫ s² w."""
 
-    def __init__(self, a, c, Lp):
-        self.a, self.c, self.k = a, c, math.sqrt(Lp)
+    def __init__(self, a, c, Lp, dtype):
+        self.a, self.c, self.k = dtype(a), dtype(c), np.sqrt(dtype(Lp))
         self.core = a == 0.0
-        self.large = self.k * (c - a) > _SWITCH
+        self.large = self.k * (self.c - self.a) > _SWITCH
         self.m = 0.5 * (a + c)
         self.nb = 1 if self.core else 2
 
     def basis(self, r):
         """Return (values, derivatives, antiderivative-of-s²w) arrays of shape (nb, len(r))."""
-        r = np.asarray(r, dtype=float)
+        r = np.asarray(r, dtype=self.k.dtype)
         k, a, c = self.k, self.a, self.c
         if self.core:
             if not self.large:
@@ -101,23 +109,47 @@ class _Layer:
 class ExactSmallStrain:
     """Exact steady small-strain (p, u) for an unforced steady scene."""
 
-    def __init__(self, scene):
+    def __init__(self, scene, dtype=WORK):
         if scene.forcing is not None:
             raise ValueError("the closed-form solution is for unforced scenes only")
-        self.scene = scene
-        self.layers = [_Layer(a, c, Lp) for a, c, Lp in scene.layers]
+        self.scene, self.dtype = scene, dtype
+        self.layers = [_Layer(a, c, Lp, dtype) for a, c, Lp in scene.layers]
         self._coefficients()
         self._integrals()
+
+    def uncertainty(self, P, floor=1e-15) -> dict:
+        """Relative rounding error of every reported quantity on the probe P: the float64
+        evaluation's difference to this one × eps(work)/eps(float64) × 10 (rounding grows
+        with eps; ×10 covers the spread). Without extended precision on the platform the
+        float64 rounding itself is assumed, 10·eps·Y over each field's scale."""
+        from .quantities import relative_differences, steady_quantities
+        from .solution import Solution
+        e64, eps = np.finfo(np.float64).eps, np.finfo(self.dtype).eps
+
+        def as_solution(ex):
+            R = np.unique(np.concatenate([np.asarray(P, float), self.scene.bounds]))
+            e = ex.eval(R)
+            return Solution(scene=self.scene, backend="exact", R=R, u=e["u"], p=e["p"], interpolant=ex.eval,
+                            message="closed form")
+        mine = steady_quantities(as_solution(self), P)
+        if eps >= e64:
+            return {k: max(floor, 10 * e64 * self.scene.Y / max(v, 1e-300)) for k, v in mine.scales.items()}
+        d = relative_differences(steady_quantities(as_solution(ExactSmallStrain(self.scene, np.float64)), P), mine)
+        out = {k: max(floor, 10.0 * d.get(k, 0.0) * eps / e64) for k in {**mine.scales, **d}}
+        for k in ("r", "t"):                    # a stretch is 1 + its strain, on a scale ≥ the strain's
+            if f"stretch_{k}" in out and f"strain_{k}" in out:
+                out[f"stretch_{k}"] = max(out[f"stretch_{k}"], out[f"strain_{k}"])
+        return out
 
     def _coefficients(self):
         s, L = self.scene, self.layers
         offs = np.cumsum([0] + [ly.nb for ly in L])
         n = int(offs[-1])
-        A = np.zeros((n, n))
-        rhs = np.zeros(n)
+        A = np.zeros((n, n), dtype=self.dtype)
+        rhs = np.zeros(n, dtype=self.dtype)
         row = 0
         for i in range(1, len(L)):
-            r = np.array([L[i].a])
+            r = np.array([L[i].a], dtype=self.dtype)
             vl, dl, _ = L[i - 1].basis(r)
             vr, dr, _ = L[i].basis(r)
             A[row, offs[i - 1]:offs[i]] = vl[:, 0]
@@ -125,7 +157,7 @@ class ExactSmallStrain:
             A[row + 1, offs[i - 1]:offs[i]] = dl[:, 0]
             A[row + 1, offs[i]:offs[i + 1]] = -dr[:, 0]
             row += 2
-        v1, d1, _ = L[-1].basis(np.array([1.0]))
+        v1, d1, _ = L[-1].basis(np.array([1.0], dtype=self.dtype))
         G = s.gamma
         if math.isinf(G):
             A[row, offs[-2]:] = v1[:, 0]
@@ -133,7 +165,7 @@ class ExactSmallStrain:
         else:
             A[row, offs[-2]:] = (d1[:, 0] + G * v1[:, 0]) / (1.0 + G)
             rhs[row] = G * s.Y / (1.0 + G)
-        self.coef = np.split(np.linalg.solve(A, rhs), offs[1:-1])
+        self.coef = np.split(_solve_small(A, rhs), offs[1:-1])
 
     def _w(self, i, r):
         v, d, I = self.layers[i].basis(r)
@@ -142,12 +174,12 @@ class ExactSmallStrain:
 
     def _integrals(self):
         # cumulative ∫₀^{R_i} s² w ds at layer starts
-        acc = [0.0]
+        acc = [self.dtype(0.0)]
         for i, ly in enumerate(self.layers):
-            _, _, I = self._w(i, np.array([ly.a, ly.c]))
-            acc.append(acc[-1] + float(I[1] - I[0]))
+            _, _, I = self._w(i, np.array([ly.a, ly.c], dtype=self.dtype))
+            acc.append(acc[-1] + (I[1] - I[0]))
         self._Wstart = acc
-        Y = self.scene.Y
+        Y = self.dtype(self.scene.Y)
         self.c = -3.0 * (Y / 3.0 - acc[-1])
 
     def eval(self, R):
@@ -155,15 +187,15 @@ class ExactSmallStrain:
         R = np.asarray(R, dtype=float)
         flat = R.ravel()
         out = {k: np.empty_like(flat) for k in ("u", "du", "p", "dp")}
-        Y, M, c = self.scene.Y, self.scene.M, self.c
+        Y, M, c = self.dtype(self.scene.Y), self.dtype(self.scene.M), self.c
         idx = np.clip(np.searchsorted(np.array(self.scene.edges), flat, side="right"), 0, len(self.layers) - 1)
         for i, ly in enumerate(self.layers):
             sel = idx == i
             if not np.any(sel):
                 continue
-            r = flat[sel]
+            r = flat[sel].astype(self.dtype)
             w, dw, Iw = self._w(i, r)
-            Iw0 = self._w(i, np.array([ly.a]))[2][0]
+            Iw0 = self._w(i, np.array([ly.a], dtype=self.dtype))[2][0]
             W = self._Wstart[i] + (Iw - Iw0)
             p = Y - w
             I = Y * r ** 3 / 3.0 - W
@@ -179,6 +211,25 @@ class ExactSmallStrain:
         e = self.eval(R)
         s = self.scene
         return derived(R, e["u"], e["du"], e["p"], s.lam, s.mu, "small")
+
+
+def _solve_small(A, b):
+    """x = A⁻¹b by Gaussian elimination with partial pivoting in A's own precision
+    (numpy.linalg has no extended precision; A is 2 × layers square)."""
+    A, b = A.copy(), b.copy()
+    n = b.size
+    for j in range(n):
+        i = j + int(np.argmax(np.abs(A[j:, j])))
+        if A[i, j] == 0:
+            raise np.linalg.LinAlgError("singular closed-form system")
+        A[[j, i]], b[[j, i]] = A[[i, j]], b[[i, j]]
+        f = A[j + 1:, j] / A[j, j]
+        A[j + 1:] -= f[:, None] * A[j]
+        b[j + 1:] -= f * b[j]
+    x = np.zeros_like(b)
+    for j in range(n - 1, -1, -1):
+        x[j] = (b[j] - A[j, j + 1:] @ x[j + 1:]) / A[j, j]
+    return x
 
 
 def exact_small_strain(scene) -> ExactSmallStrain:

@@ -77,9 +77,9 @@ def _references(sc, P):
     def ref(backend):
         if sc.kinematics == "small":
             if "exact" not in cache:
-                from .exact import exact_solution
+                from .exact import ExactSmallStrain, exact_solution
                 q = steady_quantities(exact_solution(sc), P)
-                cache["exact"] = (q, {k: 1e-12 for k in q.scales}, "exact")
+                cache["exact"] = (q, ExactSmallStrain(sc).uncertainty(P, floor=1e-13), "exact")
             return cache["exact"]
         errors = []
         for name, tol, factor in REFERENCES:

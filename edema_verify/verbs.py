@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from .errors import ConvergenceError, Unsupported, ValidationError
+from .errors import ConvergenceError, ValidationError
 
 
 def _verb(sub, name, help, func, out=None, quick=False, backend=False):
@@ -122,47 +122,26 @@ def _convergence(args):
 
 
 def _compare(args):
-    from .api import get_backend
+    from .benchmarks import compare_steady
     from .cli import scene_from_args
     from .jsonio import jsonable
-    from .quantities import probe, relative_differences, steady_quantities
     spec = scene_from_args(args)
     scene = spec.scene
     if scene.regime != "steady":
         raise ValidationError("compare takes a steady scene (dynamic comparisons are in the report)")
-    sols, failed = {}, {}
-    for b in _backends_arg(args):
-        be = get_backend(b)
-        try:
-            be.check(scene)
-        except Unsupported:
-            continue
-        try:
-            sols[b] = be.solve(scene, tol=args.tol)
-        except ConvergenceError as exc:        # a loud failure is reported, the others compared
-            failed[b] = str(exc)
-            print(f"edema-verify: {b} did not converge: {exc}", file=sys.stderr)
-    if scene.kinematics == "small" and not scene.forced:
-        from .exact import exact_solution
-        sols["exact"] = exact_solution(scene)
-    if len(sols) < 2:
+    rows, _unsupported, failed = compare_steady(scene, _backends_arg(args), args.tol)
+    for b, msg in failed.items():                # a loud failure is reported, the others compared
+        print(f"edema-verify: {b} did not converge: {msg}", file=sys.stderr)
+    if len(rows) < 1:
         if failed:
             raise ConvergenceError(f"compare: fewer than two backends converged ({'; '.join(failed)} failed)")
         raise ValidationError("compare needs at least two backends that serve the scene")
-    P = np.unique(np.concatenate([probe(s) for s in sols.values() if hasattr(s, "R")]))
-    Q = {k: steady_quantities(s, P) for k, s in sols.items()}
-    names = list(sols)
-    rows = []
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            d = relative_differences(Q[a], Q[b])
-            rows.append({"a": a, "b": b, "max": max(d.values()), **d})
     if args.json:
         print(json.dumps(jsonable({"scene": spec.label, "params": scene.params(), "tol": args.tol, "pairs": rows,
                                    "failed": failed})))
     else:
         for r in rows:
-            worst = max((k for k in r if k not in ("a", "b", "max")), key=lambda k: r[k])
+            worst = max((k for k in r if k not in ("a", "b", "max", "within_estimates")), key=lambda k: r[k])
             print(f"{r['a']:>12} vs {r['b']:<12} max rel diff {r['max']:.2e} (in {worst}); p {r['p']:.2e}  "
                   f"u {r['u']:.2e}  strain_r {r['strain_r']:.2e}")
         for b, msg in failed.items():

@@ -36,6 +36,17 @@ def test_solve_tol_reports_estimate(capsys):
     assert len(d["at"]["R"]) == d["diagnostics"]["resolution"]["nodes"]
 
 
+def test_compare_every_pair_within_the_sum_of_its_estimates(capsys):
+    rc, out, _ = run(capsys, "compare", "--scene", "fig3", "--set", "kinematics=small", "--set", "gamma=inf",
+                     "--backend", "fd", "--backend", "spectral", "--tol", "1e-6", "--json")
+    pairs = json.loads(out)["pairs"]
+    assert rc == 0 and {(r["a"], r["b"]) for r in pairs} == {("fd", "spectral"), ("fd", "exact"), ("spectral", "exact")}
+    for r in pairs:
+        assert r["within_estimates"] and r["max"] == max(v for k, v in r.items() if k not in ("a", "b", "max",
+                                                                                             "within_estimates"))
+    assert run(capsys, "compare", "--scene", "fig5")[0] == 2                  # dynamic: refused
+
+
 @pytest.mark.parametrize("argv, word", [
     (["--set", "gamma=-1"], "gamma"),
     (["--set", "mu=0"], "mu"),

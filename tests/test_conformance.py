@@ -219,7 +219,7 @@ def test_forcing_in_c_compiles_and_is_the_suites_forcing(tmp_path, name):
     from edema_verify.manufactured.cases import case
     c = case(name)
     code = forcing_code(c)
-    R = np.array([0.05, 0.3, 0.7, 0.95])
+    R = np.array([0.0, 0.05, 0.3, 0.7, 0.95])                       # R = 0: the regular limit
     Lp = c.scene.lp_at(R)
     calls = "".join(f'    printf("%.17g %.17g\\n", mass_source_q({float(r)!r}, {float(lp)!r}), body_force_b({float(r)!r}));\n'
                     for r, lp in zip(R, Lp)) if code["body_force_b"]["args"] == ["R"] else None

@@ -74,3 +74,25 @@ def test_no_flux_gives_uniform_pressure_and_no_deformation():
     e = ex.eval(np.linspace(0, 1, 101))
     np.testing.assert_allclose(e["p"], 2.0, rtol=1e-13)
     assert np.max(np.abs(e["u"])) < 1e-14
+
+
+@pytest.mark.parametrize("Lp", [1e-8, 1e-6, 1e-3])
+@pytest.mark.parametrize("G", [1.0, math.inf])
+def test_small_lp_keeps_its_digits_and_states_its_rounding(Lp, G):
+    """p = Y − w cancels where Lp̄ is small (p ~ Lp̄ Y): in float64 that costs eps/Lp̄. Against
+    40-digit mpmath the closed form is within its stated uncertainty and 100× below eps/Lp̄."""
+    import mpmath as mp
+    from edema_verify.exact import exact_solution
+    sc = Scene(kinematics="small", Lp=(Lp,), gamma=G, Y=1.0)
+    r = np.linspace(0.0, 1.0, 101)
+    with mp.workdps(40):
+        k = mp.sqrt(mp.mpf(Lp))
+        A = 1 / mp.sinh(k) if math.isinf(G) else G / (k * mp.cosh(k) - mp.sinh(k) + G * mp.sinh(k))
+        ref = np.array([float(1 - A * (mp.sinh(k * mp.mpf(x)) / mp.mpf(x) if x > 0 else k)) for x in r])
+    ex = ExactSmallStrain(sc)
+    err = np.max(np.abs(ex.eval(r)["p"] - ref)) / np.max(np.abs(ref))
+    unc = ex.uncertainty(r)
+    eps = np.finfo(float).eps
+    assert err <= unc["p"] and err < 0.01 * eps / Lp and unc["p"] < 0.05 * eps / Lp, (err, unc["p"])
+    assert max(unc.values()) < eps / Lp                 # every quantity, derived ones too
+    assert exact_solution(sc).eval(r)["p"][0] == pytest.approx(ref[0], rel=1e-12)

@@ -103,6 +103,16 @@ def test_custom_scene_report_builds_what_applies(tmp_path, fname):
         assert "No Γ̄ sweep" in md and not (tmp_path / "rep" / "periphery_gamma.png").exists()
 
 
+def test_time_left_is_not_swung_by_one_cheap_early_section():
+    from edema_verify.report.core import time_left
+    from edema_verify.report.sections import ORDER as SECTIONS
+    total = sum(s.cost[1] for s in SECTIONS)
+    first = SECTIONS[0].cost[1]
+    assert 0.8 < time_left(total - first, first, 0.1 * first) / (total - first) <= 1.0   # ran 10x faster
+    assert 0.5 < time_left(100.0, 600.0, 1200.0) / 200.0 < 1.0           # a pace seen long enough counts
+    assert all(len(s.cost) == 2 and 0 < s.cost[0] <= s.cost[1] for s in SECTIONS)
+
+
 # ---- verdicts on both sides of their thresholds ------------------------------------------
 def test_claim1_to_3():
     assert C.claim1(0.0, 0.0, 3)["verdict"] == "holds"

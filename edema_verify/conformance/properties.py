@@ -72,15 +72,15 @@ def agrees_with_reference(solve, sc):
     """Every reported quantity within 3× the backend's own estimate (plus the reference's) of an
     independent answer: the exact solution in small strain, spectral at tol 1e-9 otherwise."""
     from ..api import solve as solve_with
-    from ..exact import exact_solution
+    from ..exact import ExactSmallStrain, exact_solution
     from ..quantities import estimated, relative_differences, steady_quantities
     sol = solve(sc, tol=1e-6)
+    R = np.linspace(0, 1, 2001)
     if sc.kinematics == "small":
-        ref, unc = exact_solution(sc), {}
+        ref, unc = exact_solution(sc), ExactSmallStrain(sc).uncertainty(R)
     else:
         ref = solve_with(sc, "spectral", tol=1e-9)
         unc = estimated(ref.error_estimate)
-    R = np.linspace(0, 1, 2001)
     d = relative_differences(steady_quantities(sol, R), steady_quantities(ref, R))
     bad = {k: (v, sol.error_estimate[k]) for k, v in d.items()
            if v > 3 * sol.error_estimate[k] + unc.get(k, 0.0) + 1e-10}

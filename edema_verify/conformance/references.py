@@ -38,11 +38,13 @@ def _steady_entry(scene, label, points):
         sol = solve(scene, "fem", tol=1e-9)
         source = "fem P2, tol 1e-9"
     if scene.kinematics == "small" and not scene.forced:
-        from ..exact import exact_solution
+        from ..exact import ExactSmallStrain, exact_solution
         exact = exact_solution(scene)
-        q = steady_quantities(exact, np.unique(np.concatenate([points, np.linspace(0, 1, 2001)])))
+        P = np.unique(np.concatenate([points, np.linspace(0, 1, 2001)]))
+        q = steady_quantities(exact, P)
         F = exact.fields(points)
-        bars = {k: 1e-13 * q.scales[k] for k in q.scales}
+        unc = ExactSmallStrain(scene).uncertainty(P, floor=1e-13)
+        bars = {k: unc[k] * q.scales[k] for k in q.scales}
         source, per, out = "closed form", exact.periphery(), exact.outflow()
     else:
         q = steady_quantities(sol, np.unique(np.concatenate([points, np.linspace(0, 1, 2001)])))
@@ -59,7 +61,8 @@ def _steady_entry(scene, label, points):
 
 def forcing_code(case) -> dict:
     """The forcing of a manufactured case as functions of R (and L_p where it enters) in C,
-    Octave/Matlab and Python, and as LaTeX (sympy printers, common subexpressions shared)."""
+    Octave/Matlab and Python, and as LaTeX (sympy printers, common subexpressions shared).
+    Where an expression is 0/0 at R = 0 (the 2/R terms), the code returns its limit there."""
     import sympy as sp
     from ..manufactured import symbolic
     sc = case.scene
@@ -72,11 +75,19 @@ def forcing_code(case) -> dict:
         c_body = "".join(f"    double {s} = {sp.ccode(v)};\n" for s, v in subs)
         m_body = "".join(f"  {s} = {sp.octave_code(v)};\n" for s, v in subs)
         p_body = "".join(f"    {s} = {sp.pycode(v)}\n" for s, v in subs)
+        c_head = m_tail = p_head = ""
+        R = next((x for x in expr.free_symbols if x.name == "R"), None)
+        if R is not None and not expr.subs(R, 0).is_finite:
+            # the 2/R terms are 0/0 at the centre: return their limit there (the regular value)
+            lim = sp.limit(expr, R, 0)
+            c_head = f"    if (R == 0.0)\n        return {sp.ccode(lim)};\n"
+            m_tail = f"  centre = (R == 0);\n  lim = {sp.octave_code(lim)} + 0*R;\n  out(centre) = lim(centre);\n"
+            p_head = f"    if R == 0:\n        return {sp.pycode(lim)}\n"
         out[name] = {
             "args": args,
-            "c": f"double {name}({', '.join('double ' + a for a in args)})\n{{\n{c_body}    return {sp.ccode(red)};\n}}",
-            "octave": f"function out = {name}({', '.join(args)})\n{m_body}  out = {sp.octave_code(red)};\nend",
-            "python": f"def {name}({', '.join(args)}):\n{p_body}    return {sp.pycode(red)}",
+            "c": f"double {name}({', '.join('double ' + a for a in args)})\n{{\n{c_head}{c_body}    return {sp.ccode(red)};\n}}",
+            "octave": f"function out = {name}({', '.join(args)})\n{m_body}  out = {sp.octave_code(red)};\n{m_tail}end",
+            "python": f"def {name}({', '.join(args)}):\n{p_head}{p_body}    return {sp.pycode(red)}",
             "latex": sp.latex(expr)}
     return out
 

@@ -265,6 +265,9 @@ def grade(path, tol=1e-6):
     est = ref.error_estimate or {}
     rows = []
     dense = np.linspace(0.0, 1.0, 2001)
+    if ref.backend == "exact":
+        from ..exact import ExactSmallStrain
+        est = ExactSmallStrain(scene).uncertainty(dense)
     for e in entries:
         dyn = e.get("t") is not None
         F = ref.fields(e["R"], e["t"]) if dyn else ref.fields(e["R"])

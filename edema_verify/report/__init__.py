@@ -22,7 +22,7 @@ import os
 import time
 import warnings
 
-from .core import Context, Part, Section
+from .core import Context, Part, Section, time_left
 
 __all__ = ["build_report", "select_sections", "Section", "Part", "Context"]
 
@@ -85,18 +85,17 @@ def _build(ctx, out):
     sections, left = select_sections(ctx)
     unserved = _unserved(ctx)
     ctx.backends = [b for b in ctx.backends if b not in dict(unserved)]
-    total = sum(s.cost for s in sections) * (1.0 if ctx.quick else 4.0)
-    done_cost = 0.0
+    cost = {s.name: s.cost[0 if ctx.quick else 1] for s in sections}
+    total, done_cost = sum(cost.values()), 0.0
     parts, timings = [], {}
     for s in sections:
-        elapsed = time.perf_counter() - ctx.t0
-        left_s = max(total - done_cost, 0.0) * (elapsed / done_cost if done_cost > 0 else 1.0)
+        left_s = time_left(total - done_cost, done_cost, time.perf_counter() - ctx.t0)
         ctx.log(f"section {s.name}: {s.title} (about {left_s:.0f} s left)")
         t0 = time.perf_counter()
         part = s.build(ctx)
         timings[s.name] = time.perf_counter() - t0
         parts.append((s, part))
-        done_cost += s.cost * (1.0 if ctx.quick else 4.0)
+        done_cost += cost[s.name]
     wall = time.perf_counter() - ctx.t0
     title = "edema-verify report" + ("" if ctx.paper else f": {ctx.spec.label}")
     md = [f"# {title}", "", f"{'Quick' if ctx.quick else 'Full'} run, {wall:.1f} s wall time, backends: "

@@ -30,18 +30,48 @@ class Part:
 
 class Section:
     """A report section. Subclasses set ``name``, ``title`` and ``needs`` (one line: what
-    the section needs), and implement :meth:`build`; :meth:`leave_out` says when it does not apply."""
+    the section needs), declare which custom scenes they serve (``regime``, ``paper_only``,
+    or :meth:`why_not` for anything else) and implement :meth:`build`."""
     name = "section"
     title = "Section"
     needs = "nothing"
-    #: rough cost, in seconds of a quick run on 2 cores, for the progress estimate
-    cost = 5.0
+    #: seconds of the paper report on 2 cores, (quick, full), for the progress estimate
+    cost = (5.0, 20.0)
+    #: the regime ("steady" or "dynamic") a custom scene needs for this section (None: either)
+    regime: Optional[str] = None
+    #: added to the reason when a custom scene has the other regime
+    regime_note = ""
+    #: the reason, when the section belongs to the paper report only
+    paper_only: Optional[str] = None
 
     def leave_out(self, ctx) -> Optional[str]:
+        """Why the section does not apply to the run's scene (None: it applies); the paper
+        report takes every section."""
+        if ctx.paper:
+            return None
+        if self.paper_only:
+            return self.paper_only
+        if self.regime and ctx.scene.regime != self.regime:
+            return f"the scene is {ctx.scene.regime}" + (f" ({self.regime_note})" if self.regime_note else "")
+        return self.why_not(ctx.scene)
+
+    def why_not(self, scene) -> Optional[str]:
+        """A further reason to leave a custom scene out (None: none)."""
         return None
 
     def build(self, ctx) -> Part:
         raise NotImplementedError
+
+
+PACE_PRIOR = 60.0   # s: how much observed time it takes to outweigh the declared costs
+
+
+def time_left(remaining_cost, done_cost, elapsed):
+    """Seconds left: the declared cost of what remains, times the observed pace
+    (elapsed ÷ declared cost of what is done) shrunk towards 1 while little has run,
+    so one cheap early section cannot swing the estimate by 10×."""
+    pace = (elapsed + PACE_PRIOR) / (done_cost + PACE_PRIOR)
+    return remaining_cost * pace
 
 
 class Context:

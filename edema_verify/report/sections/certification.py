@@ -13,12 +13,9 @@ class Certification(Section):
     name = "certification"
     title = "Certified outputs: per-quantity error, estimate and effectivity"
     needs = "the work-precision runs (steady scenes)"
-    cost = 1.0
+    cost = (0.1, 0.1)
 
-    def leave_out(self, ctx):
-        if not ctx.paper and ctx.scene.regime != "steady":
-            return "the scene is dynamic"
-        return None
+    regime = "steady"
 
     def build(self, ctx):
         wp = ctx.data.get("work_precision", {})
@@ -46,15 +43,13 @@ class DynamicCertification(Section):
     name = "dynamic_certification"
     title = "Dynamic --tol against the Laplace reference"
     needs = "dynamic backends (fig5, constant Lp̄, Γ̄ = ∞: the Laplace-space reference)"
-    cost = 40.0
+    cost = (15.0, 45.0)
 
-    def leave_out(self, ctx):
-        if not ctx.paper:
-            sc = ctx.scene
-            if sc.regime != "dynamic":
-                return "the scene is steady"
-            if len(sc.Lp) != 1 or sc.gamma != float("inf"):
-                return "no Laplace reference for this scene (it needs constant Lp̄ and Γ̄ = ∞)"
+    regime = "dynamic"
+
+    def why_not(self, sc):
+        if len(sc.Lp) != 1 or sc.gamma != float("inf"):
+            return "no Laplace reference for this scene (it needs constant Lp̄ and Γ̄ = ∞)"
         return None
 
     def build(self, ctx):

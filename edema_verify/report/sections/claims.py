@@ -45,10 +45,9 @@ class Claims(Section):
     name = "claims"
     title = "Claims of the paper"
     needs = "the paper report (the claims are about the paper's scenes)"
-    cost = 25.0
+    cost = (1.5, 2.0)
 
-    def leave_out(self, ctx):
-        return None if ctx.paper else "the claims are the paper's (run the report without a scene)"
+    paper_only = "the claims are the paper's (run the report without a scene)"
 
     def build(self, ctx):
         from ...scene import named_scene

@@ -10,45 +10,20 @@ KEYS_SHOWN = ("p", "u", "J", "strain_r", "strain_t", "compressive_stress_r", "co
 
 
 def _steady_table(ctx, scene, label, tol):
-    from ...api import get_backend
-    from ...errors import ConvergenceError, Unsupported
-    from ...quantities import probe, relative_differences, steady_quantities
-    sols, notes = {}, []
-    for b in ctx.backends:
-        be = get_backend(b)
-        try:
-            be.check(scene)
-            sols[b] = be.solve(scene, tol=tol)
-        except Unsupported as exc:
-            notes.append(f"{label}, {b}: left out ({exc})")
-        except ConvergenceError as exc:
-            notes.append(f"{label}, {b}: failed loudly ({str(exc)[:120]})")
-    if scene.kinematics == "small" and not scene.forced:
-        from ...exact import exact_solution
-        sols["exact"] = exact_solution(scene)
-    P = np.unique(np.concatenate([probe(s) for s in sols.values()] + [np.linspace(0, 1, 2001)]))
-    Q = {k: steady_quantities(s, P) for k, s in sols.items()}
-    names = list(sols)
-    rows = []
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            d = relative_differences(Q[a], Q[b])
-            allowed = sum(sols[x].error_estimate["relative"] if sols[x].error_estimate else 1e-12 for x in (a, b))
-            rows.append({"scene": label, "a": a, "b": b, "max": max(d.values()), "within_estimates": max(d.values()) <= allowed,
-                         **d})
-    return rows, notes
+    from ...benchmarks import compare_steady
+    rows, unsupported, failed = compare_steady(scene, ctx.backends, tol, extra_probe=np.linspace(0, 1, 2001))
+    notes = ([f"{label}, {b}: left out ({m})" for b, m in unsupported.items()]
+             + [f"{label}, {b}: failed loudly ({m[:120]})" for b, m in failed.items()])
+    return [{"scene": label, **r} for r in rows], notes
 
 
 class Comparison(Section):
     name = "comparison"
     title = "Cross-backend comparison, every reported quantity"
     needs = "a steady scene and at least two backends that serve it"
-    cost = 10.0
+    cost = (1.0, 1.5)
 
-    def leave_out(self, ctx):
-        if not ctx.paper and ctx.scene.regime != "steady":
-            return "the scene is dynamic (see the dynamic comparison)"
-        return None
+    regime, regime_note = "steady", "see the dynamic comparison"
 
     def build(self, ctx):
         from ...scene import named_scene
@@ -79,12 +54,9 @@ class DynamicComparison(Section):
     name = "dynamic_comparison"
     title = "Dynamic comparison (fd against fem, and the Laplace reference)"
     needs = "a dynamic scene (the paper report: fig5 and a layered Robin scene)"
-    cost = 15.0
+    cost = (1.5, 3.0)
 
-    def leave_out(self, ctx):
-        if not ctx.paper and ctx.scene.regime != "dynamic":
-            return "the scene is steady"
-        return None
+    regime = "dynamic"
 
     def build(self, ctx):
         from ...api import solve

@@ -9,7 +9,7 @@ class Convergence(Section):
     name = "convergence"
     title = "Convergence on manufactured solutions"
     needs = "backends with a declared order (a manufactured case is built on the scene's layering)"
-    cost = 40.0
+    cost = (12.0, 25.0)
 
     def build(self, ctx):
         from ...manufactured import cases

@@ -13,12 +13,9 @@ class DamageMap(Section):
     name = "damage_map"
     title = "Damage map: stress or strain damage"
     needs = "a steady scene (the paper report: fig3's tissue over Γ̄ × Lp̄_damaged × R_damage)"
-    cost = 30.0
+    cost = (5.0, 56.0)
 
-    def leave_out(self, ctx):
-        if not ctx.paper and ctx.scene.regime != "steady":
-            return "the scene is dynamic"
-        return None
+    regime = "steady"
 
     def build(self, ctx):
         from ...damagemap import MapSpec, run_map
@@ -48,15 +45,12 @@ class Existence(Section):
     name = "existence"
     title = "Existence: the fold of the finite-strain branch"
     needs = "a finite-strain steady scene (the paper report: soft tissue, λ̄ = 0, μ̄ = 0.125, Γ̄ = ∞)"
-    cost = 5.0
+    cost = (1.5, 1.5)
 
-    def leave_out(self, ctx):
-        if ctx.paper:
-            return None
-        sc = ctx.scene
-        if sc.regime != "steady" or sc.kinematics != "finite":
-            return "small strain is linear in Ȳ (no fold)" if sc.regime == "steady" else "the scene is dynamic"
-        return None
+    regime = "steady"
+
+    def why_not(self, sc):
+        return "small strain is linear in Ȳ (no fold)" if sc.kinematics != "finite" else None
 
     def build(self, ctx):
         from ...fold import locate_fold

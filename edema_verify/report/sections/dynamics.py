@@ -26,12 +26,9 @@ class Dynamics(Section):
     name = "dynamics"
     title = "Dynamics (Fig 5, Fig 6, t_ss)"
     needs = "a dynamic scene (the paper report: fig5 at Lp̄ = 0.01, 1, 100 and t_ss over Lp̄)"
-    cost = 30.0
+    cost = (6.0, 10.0)
 
-    def leave_out(self, ctx):
-        if not ctx.paper and ctx.scene.regime != "dynamic":
-            return "the scene is steady"
-        return None
+    regime = "dynamic"
 
     def build(self, ctx):
         if ctx.paper:

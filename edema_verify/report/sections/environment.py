@@ -33,7 +33,7 @@ class Environment(Section):
     name = "environment"
     title = "Environment"
     needs = "nothing"
-    cost = 0.1
+    cost = (0.1, 0.1)
 
     def build(self, ctx):
         env = environment()

@@ -16,15 +16,12 @@ class ExactComparison(Section):
     name = "exact"
     title = "Against the exact small-strain solution"
     needs = "a steady small-strain scene without forcing (the closed form of MODEL.md §2)"
-    cost = 6.0
+    cost = (0.5, 1.0)
 
-    def leave_out(self, ctx):
-        if ctx.paper:
-            return None
-        sc = ctx.scene
-        if sc.regime != "steady" or sc.kinematics != "small":
-            return "no closed form: the scene is " + ("dynamic" if sc.regime != "steady" else "finite strain")
-        return None
+    regime, regime_note = "steady", "no closed form"
+
+    def why_not(self, sc):
+        return "no closed form: the scene is finite strain" if sc.kinematics != "small" else None
 
     def build(self, ctx):
         from ...api import get_backend, solve

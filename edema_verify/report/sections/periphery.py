@@ -15,14 +15,9 @@ class Periphery(Section):
     name = "periphery"
     title = "Periphery maxima (Fig 4)"
     needs = "a steady scene with a damaged core (the maxima are over R_damage < R ≤ 1)"
-    cost = 6.0
+    cost = (0.5, 2.0)
 
-    def leave_out(self, ctx):
-        if ctx.paper:
-            return None
-        if ctx.scene.regime != "steady":
-            return "the scene is dynamic"
-        return None
+    regime = "steady"
 
     def build(self, ctx):
         from ...scene import named_scene

@@ -16,12 +16,9 @@ class Profiles(Section):
     name = "profiles"
     title = "Profiles (Fig 3 layout)"
     needs = "a steady scene (the paper report: fig3 over Γ̄ = 0.01 … 100)"
-    cost = 8.0
+    cost = (2.0, 2.5)
 
-    def leave_out(self, ctx):
-        if not ctx.paper and ctx.scene.regime != "steady":
-            return "the scene is dynamic (its profiles over time are in Dynamics)"
-        return None
+    regime, regime_note = "steady", "its profiles over time are in Dynamics"
 
     def build(self, ctx):
         from ...scene import named_scene
@@ -58,16 +55,12 @@ class SmallStrainCounterpart(Section):
     name = "fig7"
     title = "Finite against small strain (Fig 7)"
     needs = "a steady finite-strain scene (its small-strain twin is solved beside it)"
-    cost = 3.0
+    cost = (0.5, 0.5)
 
-    def leave_out(self, ctx):
-        if ctx.paper:
-            return None
-        if ctx.scene.regime != "steady":
-            return "the scene is dynamic (small strain only)"
-        if ctx.scene.kinematics != "finite":
-            return "the scene is small strain already"
-        return None
+    regime, regime_note = "steady", "small strain only"
+
+    def why_not(self, sc):
+        return "the scene is small strain already" if sc.kinematics != "finite" else None
 
     def build(self, ctx):
         if ctx.paper:

@@ -9,10 +9,9 @@ class Scaling(Section):
     name = "scaling"
     title = "Cost per unknown"
     needs = "the paper report (fig3 steady, fig5 dynamic)"
-    cost = 30.0
+    cost = (30.0, 510.0)
 
-    def leave_out(self, ctx):
-        return None if ctx.paper else "measured on the paper's scenes only (cost does not depend on the scene's values)"
+    paper_only = "measured on the paper's scenes only (cost does not depend on the scene's values)"
 
     def build(self, ctx):
         from ...benchmarks import scaling

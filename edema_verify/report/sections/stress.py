@@ -8,12 +8,9 @@ class Stress(Section):
     name = "stress"
     title = "Stiff and extreme cases"
     needs = "a steady scene (the paper report: the stiff/extreme grid)"
-    cost = 60.0
+    cost = (60.0, 125.0)
 
-    def leave_out(self, ctx):
-        if not ctx.paper and ctx.scene.regime != "steady":
-            return "the scene is dynamic (the sweep is of steady scenes)"
-        return None
+    regime, regime_note = "steady", "the sweep is of steady scenes"
 
     def build(self, ctx):
         from ...stress import TOL, neighbourhood, run_stress, stress_markdown, stress_scene, summarise

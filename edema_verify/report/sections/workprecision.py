@@ -36,12 +36,9 @@ class WorkPrecision(Section):
     name = "work_precision"
     title = "Error against run time"
     needs = "a steady scene"
-    cost = 60.0
+    cost = (6.0, 25.0)
 
-    def leave_out(self, ctx):
-        if not ctx.paper and ctx.scene.regime != "steady":
-            return "the scene is dynamic (its work-precision is in the dynamic --tol table)"
-        return None
+    regime, regime_note = "steady", "its work-precision is in the dynamic --tol table"
 
     def build(self, ctx):
         from ...benchmarks import effectivity_summary, peer_ratios, work_precision

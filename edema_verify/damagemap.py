@@ -272,7 +272,8 @@ def run_map(spec: MapSpec, out, scheduler=None, workers=None, chunk=None, progre
     if own:
         executor, close, nworkers, engine = _executor(scheduler, workers)
     else:
-        close, nworkers, engine = (lambda: None), workers, type(executor).__name__
+        from .parallel import engine_name
+        close, nworkers, engine = (lambda: None), workers, engine_name(executor)
     kw = spec.scene_kwargs()
     done_pts = sum(len(chunks[i]) for i in range(len(chunks)) if i not in set(todo))
     try:

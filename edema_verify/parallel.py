@@ -37,6 +37,15 @@ class _Pool(ProcessPoolExecutor):
                     os.environ[k] = v
 
 
+def engine_name(executor) -> str:
+    """What a report calls the engine behind an Executor."""
+    if isinstance(executor, ProcessPoolExecutor):
+        return "a local process pool"
+    if type(executor).__module__.startswith("distributed"):
+        return "a dask.distributed cluster"
+    return type(executor).__name__
+
+
 def process_pool(workers=None) -> ProcessPoolExecutor:
     """A process pool of ``workers`` (default: the machine's cores) single-threaded-BLAS workers."""
     return _Pool(workers or os.cpu_count() or 1)

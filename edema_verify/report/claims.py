@@ -139,7 +139,7 @@ def claim8(H, stress, stretch):
                      "stretch (Discussion)",
                 f"H = {H[0] * 1e3:g}…{H[-1] * 1e3:g} mm: max compressive stress {s[0]:.3g} → {s[-1]:.3g} "
                 f"(monotone fall: {falls}); max stretch − 1 {e[0]:.3g} → {e[-1]:.3g} (monotone rise: {rises})",
-                verdict, "map.md (claim 8 sweep), claim8.csv")
+                verdict, "claim8.csv (the H sweep)")
 
 
 def claim9(t_ss_seconds, labels, days=3 * 86400.0):

@@ -82,7 +82,9 @@ class Existence(Section):
         f = lambda v: "none" if v is None else f"{v:.5f}"
         md = ["Beyond a fold Ȳ* the finite-strain steady state does not exist near its branch: every solver must fail "
               "there, a finding about the model (map outcome `no_solution` with the fold), not a solver failure. "
-              "Spectral discretisation, N = 32 and 48 points per piece (the two agree to the digits shown).", "",
+              "Spectral discretisation, N = 32 and 48 points per piece; Ȳ* is the vertex of a parabola through the three "
+              "branch points around the turn, so the two values' difference is the location's uncertainty "
+              "(discretisation and step placement together).", "",
               "| case | Ȳ* (N = 32) | Ȳ* (N = 48) | searched up to Ȳ | branch points |", "|---|---|---|---|---|"]
         md += [f"| {r['case']} | {f(r['fold_N32'])} | {f(r['fold_N48'])} | {r['searched_to']:g} | {r['points']} |"
                for r in rows]

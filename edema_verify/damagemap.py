@@ -275,7 +275,8 @@ def run_map(spec: MapSpec, out, scheduler=None, workers=None, chunk=None, progre
         from .parallel import engine_name
         close, nworkers, engine = (lambda: None), workers, engine_name(executor)
     kw = spec.scene_kwargs()
-    done_pts = sum(len(chunks[i]) for i in range(len(chunks)) if i not in set(todo))
+    done_pts = start_pts = sum(len(chunks[i]) for i in range(len(chunks)) if i not in set(todo))
+    tty, shown = progress and sys.stderr.isatty(), -1
     try:
         pending, queue = {}, list(todo)
         while queue or pending:
@@ -291,16 +292,20 @@ def run_map(spec: MapSpec, out, scheduler=None, workers=None, chunk=None, progre
                 done_pts += len(rows)
                 if progress:
                     el = time.perf_counter() - t0
-                    new = done_pts - sum(len(chunks[j]) for j in range(len(chunks)) if j not in set(todo))
-                    rate = new / el if el > 0 else 0.0
+                    rate = (done_pts - start_pts) / el if el > 0 else 0.0
                     left = (len(pts) - done_pts) / rate if rate > 0 else float("nan")
-                    bar = "#" * int(30 * done_pts / len(pts))
-                    print(f"\r[map] [{bar:<30}] {done_pts}/{len(pts)} points, {rate:.0f} solves/s, about {left:.0f} s "
-                          "left", end="", file=sys.stderr, flush=True)
+                    tenth = int(10 * done_pts / len(pts))
+                    line = (f"[map] [{'#' * int(30 * done_pts / len(pts)):<30}] {done_pts}/{len(pts)} points, "
+                            f"{rate:.0f} solves/s, about {left:.0f} s left")
+                    if tty:                                   # one line, redrawn
+                        print("\r" + line, end="", file=sys.stderr, flush=True)
+                    elif tenth > shown or done_pts == len(pts):   # a log: a line per tenth
+                        shown = tenth
+                        print(line, file=sys.stderr, flush=True)
     finally:
         if own:
             close()
-    if progress:
+    if progress and tty:
         print(file=sys.stderr)
     wall = time.perf_counter() - t0
     rows = [r for i in range(len(chunks)) for r in _read_rows(name(i))]

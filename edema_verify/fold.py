@@ -9,9 +9,12 @@ predictor along the tangent t = (ẋ, Ẏ), corrector Newton on
 
     F(x, Ȳ) = 0,   t·((x, Ȳ) − predictor) = 0,
 
-with ∂F/∂Ȳ exact (F is affine in Ȳ). A fold is where Ẏ changes sign; Ȳ* is refined by
-a quadratic fit of Ȳ(s) through the three points around the largest Ȳ. The branch is
-returned for plotting (Ȳ against f′(0) − 1, the centre's radial strain).
+with ∂F/∂Ȳ exact (F is affine in Ȳ). A fold is where Ẏ changes sign. The continuation
+then restarts from the point before the largest Ȳ with 1/8 of the step, three times
+(steps 1/512 of the first near the turn), and Ȳ* is the vertex of the parabola Ȳ(s)
+through the three points around the largest Ȳ, s the arclength; ``Branch.fold_change``
+is how much the last refinement moved it. The branch is returned for plotting (Ȳ
+against f′(0) − 1, the centre's radial strain).
 """
 from __future__ import annotations
 
@@ -31,6 +34,7 @@ class Branch:
     strain0: list = field(default_factory=list)       # f′(0) − 1 along the branch
     p0: list = field(default_factory=list)
     fold: float = None                                 # Ȳ* (None: no fold up to the target)
+    fold_change: float = None                          # |Ȳ*| moved by the last refinement
     N: int = 32
     message: str = ""
 
@@ -40,6 +44,9 @@ def _systems(scene, N):
     pcs = pieces(scene)
     make = lambda Y: SpectralSystem(scene.replace(Y=Y), pcs, [N] * len(pcs))
     return make
+
+
+REFINE = 3           # restarts with 1/8 of the step around the turn (module docstring)
 
 
 def locate_fold(scene, Y_target=None, N=32, ds0=0.05, max_steps=400):
@@ -77,6 +84,9 @@ def locate_fold(scene, Y_target=None, N=32, ds0=0.05, max_steps=400):
         return t
     record(x, Y)
     t = tangent(x, Y)
+    states = [(x, Y, t)]                              # per branch point: (x, Ȳ, tangent) to restart from
+    arc = [0.0]
+    estimates, rounds = [], 0
     ds = ds0 * Yt * math.sqrt(1.0 + np.linalg.norm(t[:-1] / t[-1]) ** 2)
     for _ in range(max_steps):
         z0 = np.append(x, Y)
@@ -103,17 +113,27 @@ def locate_fold(scene, Y_target=None, N=32, ds0=0.05, max_steps=400):
             if ds < 1e-8 * Yt:
                 raise ConvergenceError(f"fold search: pseudo-arclength continuation broke down at Ȳ = {Y:.6g}")
             continue
+        arc.append(arc[-1] + float(np.linalg.norm(z - z0)))
         x, Y = z[:-1], float(z[-1])
         record(x, Y)
         t_new = tangent(x, Y, prev=t)
+        states.append((x, Y, t_new))
         if t_new[-1] < 0 < t[-1]:                     # Ẏ changed sign: past the fold
             i = int(np.argmax(br.Y))
             if 0 < i < len(br.Y) - 1:
-                s = np.arange(3.0)
-                c = np.polyfit(s, br.Y[i - 1:i + 2], 2)
-                br.fold = float(np.polyval(c, -c[1] / (2 * c[0]))) if c[0] < 0 else float(br.Y[i])
+                s = np.array(arc[i - 1:i + 2])
+                c = np.polyfit(s - s[1], br.Y[i - 1:i + 2], 2)
+                estimates.append(float(np.polyval(c, -c[1] / (2 * c[0]))) if c[0] < 0 else float(br.Y[i]))
             else:
-                br.fold = float(max(br.Y))
+                estimates.append(float(max(br.Y)))
+            if rounds < REFINE and i > 0:             # again from the point before the turn, 1/8 the step
+                rounds += 1
+                ds = (arc[-1] - arc[i - 1]) / 16.0
+                x, Y, t = states[i - 1]
+                del states[i:], arc[i:], br.Y[i:], br.strain0[i:], br.p0[i:]
+                continue
+            br.fold = estimates[-1]
+            br.fold_change = abs(estimates[-1] - estimates[-2]) if len(estimates) > 1 else None
             br.message = f"fold at Ȳ* = {br.fold:.6g}"
             return br
         t = t_new

@@ -43,9 +43,9 @@ class DamageMap(Section):
 
 class Existence(Section):
     name = "existence"
-    title = "Existence: the fold of the finite-strain branch"
+    title = "Existence: where the finite-strain branch turns"
     needs = "a finite-strain steady scene (the paper report: soft tissue, λ̄ = 0, μ̄ = 0.125, Γ̄ = ∞)"
-    cost = (1.5, 1.5)
+    cost = (8.0, 25.0)
 
     regime = "steady"
 
@@ -62,32 +62,45 @@ class Existence(Section):
                      ("fig3 (λ̄ = 0.5, μ̄ = 0.25, Γ̄ = 1)", named_scene("fig3", Y=3.0))]
         else:
             cases = [(ctx.spec.label, ctx.scene.replace(Y=max(ctx.scene.Y * 3.0, ctx.scene.Y + 1.0)))]
+        Ns = (32, 48) if ctx.quick else (32, 48, 64)
         rows = []
         plt = _plt()
         fig, ax = plt.subplots(figsize=(7, 4.8))
+        f = lambda v: "none" if v is None else f"{v:.5f}"
         for label, sc in cases:
             ctx.log(f"fold search: {label}")
-            b32 = locate_fold(sc, N=32, ds0=0.01)
-            b48 = locate_fold(sc, N=48, ds0=0.01)
-            ax.plot(b32.strain0, b32.Y, "o-", ms=3, label=f"{label}: " + (f"fold Ȳ* = {b32.fold:.4f}" if b32.fold
-                                                                          else f"no fold to Ȳ = {sc.Y:g}"))
-            rows.append({"case": label, "fold_N32": b32.fold, "fold_N48": b48.fold, "searched_to": sc.Y,
-                         "points": len(b32.Y)})
+            br = {N: locate_fold(sc, N=N, ds0=0.01) for N in Ns}
+            top = br[Ns[-1]]
+            ax.plot(top.strain0, top.Y, "o-", ms=3, label=f"{label}: " + (f"turns at Ȳ = {top.fold:.4f}" if top.fold
+                                                                         else f"no turn to Ȳ = {sc.Y:g}"))
+            row = {"case": label, "searched_to": sc.Y}
+            for N, b in br.items():
+                row[f"fold_N{N}"] = b.fold
+                row[f"strain_N{N}"] = b.strain0[int(np.argmax(b.Y))] if b.fold else None
+            rows.append(row)
         ax.set_xlabel("f′(0) − 1 (radial strain at the centre)")
         ax.set_ylabel(r"$\bar Y$")
         ax.set_xscale("symlog", linthresh=0.1)
-        ax.set_title("pseudo-arclength continuation of the finite-strain branch in Ȳ")
+        ax.set_title(f"pseudo-arclength continuation of the finite-strain branch in Ȳ (N = {Ns[-1]})")
         ax.legend(fontsize=7)
         _save(fig, ctx.path("fold.png"))
-        f = lambda v: "none" if v is None else f"{v:.5f}"
-        md = ["Beyond a fold Ȳ* the finite-strain steady state does not exist near its branch: every solver must fail "
-              "there, a finding about the model (map outcome `no_solution` with the fold), not a solver failure. "
-              "Spectral discretisation, N = 32 and 48 points per piece; Ȳ* is the vertex of a parabola through the three "
-              "branch points around the turn, so the two values' difference is the location's uncertainty "
-              "(discretisation and step placement together).", "",
-              "| case | Ȳ* (N = 32) | Ȳ* (N = 48) | searched up to Ȳ | branch points |", "|---|---|---|---|---|"]
-        md += [f"| {r['case']} | {f(r['fold_N32'])} | {f(r['fold_N48'])} | {r['searched_to']:g} | {r['points']} |"
-               for r in rows]
+        moved = [r["case"] for r in rows if r[f"fold_N{Ns[-1]}"] is not None and r[f"fold_N{Ns[0]}"] is not None
+                 and abs(r[f"fold_N{Ns[-1]}"] - r[f"fold_N{Ns[0]}"]) > 1e-4]
+        md = ["Beyond the largest Ȳ of the finite-strain branch there is no steady state near it: every solver must "
+              "fail there, a finding about the model (map outcome `no_solution` with that Ȳ), not a solver failure. "
+              f"Spectral discretisation, N = {', '.join(map(str, Ns))} points per piece; the turn is refined by "
+              "restarting with 1/8 of the step three times, Ȳ at the turn being the vertex of a parabola in arclength. "
+              "Each cell: Ȳ at the turn (the centre's radial strain f′(0) − 1 there).", ""]
+        if moved:
+            md += ["**Not converged in N** for " + "; ".join(moved) + ": with more points the branch goes on to larger "
+                   "strain before it turns, and Ȳ at the turn rises. A turn at low N is then a resolution artefact; "
+                   "the branch itself saturates (Ȳ grows by parts in 1e4 while the centre strain grows tenfold), so the "
+                   "steady state is lost near the largest Ȳ listed, at strains no tissue survives.", ""]
+        md += ["| case | " + " | ".join(f"N = {N}" for N in Ns) + " | searched up to Ȳ |",
+               "|---|" + "---|" * len(Ns) + "---|"]
+        md += ["| " + r["case"] + " | " + " | ".join(
+            "none" if r[f"fold_N{N}"] is None else f"{f(r[f'fold_N{N}'])} ({r[f'strain_N{N}']:.3g})" for N in Ns)
+               + f" | {r['searched_to']:g} |" for r in rows]
         ctx.data["existence"] = rows
         return Part("\n".join(md), figures=[("fold.png", "Ȳ along the finite-strain branch against the centre's "
                                                          "radial strain: a fold is where the branch turns back")],

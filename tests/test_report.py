@@ -38,7 +38,7 @@ def test_quick_paper_report_has_every_section_and_figure(paper):
     for title in ("Profiles (Fig 3 layout)", "Cross-backend comparison", "Error against run time",
                   "Certified outputs", "Dynamic --tol against the Laplace reference", "Cost per unknown",
                   "Stiff and extreme cases", "Convergence on manufactured solutions", "Damage map",
-                  "Existence: the fold", "Claims of the paper", "Environment"):
+                  "Existence: where the finite-strain branch turns", "Claims of the paper", "Environment"):
         assert title in md, title
     claims = {c["claim"]: c["verdict"] for c in summary["claims"]}
     assert set(claims) == {"1", "2", "3", "4a", "4b", "4c", "4d", "4e", "5", "6", "7", "8", "9"}

@@ -45,7 +45,7 @@ class Existence(Section):
     name = "existence"
     title = "Existence: where the finite-strain branch turns"
     needs = "a finite-strain steady scene (the paper report: soft tissue, λ̄ = 0, μ̄ = 0.125, Γ̄ = ∞)"
-    cost = (8.0, 25.0)
+    cost = (4.0, 8.0)
 
     regime = "steady"
 
@@ -62,7 +62,7 @@ class Existence(Section):
                      ("fig3 (λ̄ = 0.5, μ̄ = 0.25, Γ̄ = 1)", named_scene("fig3", Y=3.0))]
         else:
             cases = [(ctx.spec.label, ctx.scene.replace(Y=max(ctx.scene.Y * 3.0, ctx.scene.Y + 1.0)))]
-        Ns = (32, 48) if ctx.quick else (32, 48, 64)
+        Ns = (32, 64) if ctx.quick else (32, 48, 64)         # N = 64 shows whether the turn moves with N
         rows = []
         plt = _plt()
         fig, ax = plt.subplots(figsize=(7, 4.8))

@@ -46,9 +46,10 @@ def reference(scene):
     (accuracy: its difference to N = 48)."""
     from .api import solve
     if scene.kinematics == "small" and not scene.forced:
-        from .exact import ExactSmallStrain, exact_solution
-        acc = max(worst(ExactSmallStrain(scene).uncertainty(_probe(scene))), 1e-13)
-        return exact_solution(scene), acc, f"closed-form small-strain solution (rounding ≤ {acc:.0e})"
+        from .exact import ExactSmallStrain
+        ex = ExactSmallStrain(scene)
+        acc = max(worst(ex.uncertainty(_probe(scene))), 1e-13)
+        return ex.solution(), acc, f"closed-form small-strain solution (rounding ≤ {acc:.0e})"
     a, b = solve(scene, "spectral", n=64), solve(scene, "spectral", n=48)
     P = np.linspace(0, 1, 4001)
     acc = worst(relative_differences(steady_quantities(b, P), steady_quantities(a, P)))

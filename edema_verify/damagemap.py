@@ -275,7 +275,7 @@ def run_map(spec: MapSpec, out, scheduler=None, workers=None, chunk=None, progre
         from .parallel import engine_name
         close, nworkers, engine = (lambda: None), workers, engine_name(executor)
     kw = spec.scene_kwargs()
-    done_pts = start_pts = sum(len(chunks[i]) for i in range(len(chunks)) if i not in set(todo))
+    done_pts = start_pts = len(pts) - sum(len(chunks[i]) for i in todo)
     tty, shown = progress and sys.stderr.isatty(), -1
     try:
         pending, queue = {}, list(todo)

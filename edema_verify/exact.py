@@ -123,23 +123,29 @@ class ExactSmallStrain:
         with eps; ×10 covers the spread). Without extended precision on the platform the
         float64 rounding itself is assumed, 10·eps·Y over each field's scale."""
         from .quantities import relative_differences, steady_quantities
-        from .solution import Solution
         e64, eps = np.finfo(np.float64).eps, np.finfo(self.dtype).eps
-
-        def as_solution(ex):
-            R = np.unique(np.concatenate([np.asarray(P, float), self.scene.bounds]))
-            e = ex.eval(R)
-            return Solution(scene=self.scene, backend="exact", R=R, u=e["u"], p=e["p"], interpolant=ex.eval,
-                            message="closed form")
-        mine = steady_quantities(as_solution(self), P)
+        mine = steady_quantities(self.solution(), P)         # memoised: shared with a caller's own use
         if eps >= e64:
             return {k: max(floor, 10 * e64 * self.scene.Y / max(v, 1e-300)) for k, v in mine.scales.items()}
-        d = relative_differences(steady_quantities(as_solution(ExactSmallStrain(self.scene, np.float64)), P), mine)
+        d = relative_differences(steady_quantities(ExactSmallStrain(self.scene, np.float64).solution(), P), mine)
         out = {k: max(floor, 10.0 * d.get(k, 0.0) * eps / e64) for k in {**mine.scales, **d}}
         for k in ("r", "t"):                    # a stretch is 1 + its strain, on a scale ≥ the strain's
             if f"stretch_{k}" in out and f"strain_{k}" in out:
                 out[f"stretch_{k}"] = max(out[f"stretch_{k}"], out[f"strain_{k}"])
         return out
+
+    def solution(self, nodes: int = 2001):
+        """The closed form as a :class:`~edema_verify.solution.Solution` (so every derived
+        quantity, periphery maximum and the outflow come through the same code as a
+        backend's); one per instance and node count."""
+        from .solution import Solution
+        cache = self.__dict__.setdefault("_solutions", {})
+        if nodes not in cache:
+            R = np.unique(np.concatenate([np.linspace(0.0, 1.0, nodes), self.scene.bounds]))
+            e = self.eval(R)
+            cache[nodes] = Solution(scene=self.scene, backend="exact", R=R, u=e["u"], p=e["p"], interpolant=self.eval,
+                                    message="closed form (MODEL.md §2)")
+        return cache[nodes]
 
     def _coefficients(self):
         s, L = self.scene, self.layers
@@ -314,11 +320,5 @@ class LaplaceReference:
 
 
 def exact_solution(scene, nodes: int = 2001):
-    """The closed form as a :class:`~edema_verify.solution.Solution` (so every derived
-    quantity, periphery maximum and the outflow come through the same code as a backend's)."""
-    from .solution import Solution
-    ex = ExactSmallStrain(scene)
-    R = np.unique(np.concatenate([np.linspace(0.0, 1.0, nodes), scene.bounds]))
-    e = ex.eval(R)
-    return Solution(scene=scene, backend="exact", R=R, u=e["u"], p=e["p"], interpolant=ex.eval,
-                    message="closed form (MODEL.md §2)")
+    """:meth:`ExactSmallStrain.solution` of a fresh closed form."""
+    return ExactSmallStrain(scene).solution(nodes)

@@ -77,9 +77,9 @@ def _references(sc, P):
     def ref(backend):
         if sc.kinematics == "small":
             if "exact" not in cache:
-                from .exact import ExactSmallStrain, exact_solution
-                q = steady_quantities(exact_solution(sc), P)
-                cache["exact"] = (q, ExactSmallStrain(sc).uncertainty(P, floor=1e-13), "exact")
+                from .exact import ExactSmallStrain
+                ex = ExactSmallStrain(sc)
+                cache["exact"] = (steady_quantities(ex.solution(), P), ex.uncertainty(P, floor=1e-13), "exact")
             return cache["exact"]
         errors = []
         for name, tol, factor in REFERENCES:

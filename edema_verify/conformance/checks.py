@@ -87,6 +87,7 @@ def exact_small_strain(be, quick=True):
     scenes.append(Scene(kinematics="small", edges=(0.3,), Lp=(1e4, 0.5), Y=2.0, gamma=3.0))
     worst_eff = math.inf
     for sc in scenes[:2] if quick else scenes:
+        ref = exact_solution(sc)
         for tol in (1e-5, 1e-7):
             try:
                 sol = be.solve(sc, tol=tol)
@@ -95,7 +96,7 @@ def exact_small_strain(be, quick=True):
             est = sol.error_estimate
             if not est or est.get("relative", math.inf) > tol:
                 _fail(f"tol {tol:g}: error_estimate {est and est.get('relative')} does not meet tol")
-            true = true_errors(sol, exact_solution(sc), sc)
+            true = true_errors(sol, ref, sc)
             for k, v in true.items():
                 if v > est.get(k, est["relative"]) + 1e-10:      # (1e-10: rounding of derivatives at piece ends)
                     _fail(f"Γ̄ = {sc.gamma:g}, tol {tol:g}: {k} is off by {v:.2e}, its estimate says {est.get(k):.2e}")

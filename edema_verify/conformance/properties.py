@@ -72,12 +72,13 @@ def agrees_with_reference(solve, sc):
     """Every reported quantity within 3× the backend's own estimate (plus the reference's) of an
     independent answer: the exact solution in small strain, spectral at tol 1e-9 otherwise."""
     from ..api import solve as solve_with
-    from ..exact import ExactSmallStrain, exact_solution
+    from ..exact import ExactSmallStrain
     from ..quantities import estimated, relative_differences, steady_quantities
     sol = solve(sc, tol=1e-6)
     R = np.linspace(0, 1, 2001)
     if sc.kinematics == "small":
-        ref, unc = exact_solution(sc), ExactSmallStrain(sc).uncertainty(R)
+        ex = ExactSmallStrain(sc)
+        ref, unc = ex.solution(), ex.uncertainty(R)
     else:
         ref = solve_with(sc, "spectral", tol=1e-9)
         unc = estimated(ref.error_estimate)

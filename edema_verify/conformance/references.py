@@ -38,12 +38,13 @@ def _steady_entry(scene, label, points):
         sol = solve(scene, "fem", tol=1e-9)
         source = "fem P2, tol 1e-9"
     if scene.kinematics == "small" and not scene.forced:
-        from ..exact import ExactSmallStrain, exact_solution
-        exact = exact_solution(scene)
+        from ..exact import ExactSmallStrain
+        ex = ExactSmallStrain(scene)
+        exact = ex.solution()
         P = np.unique(np.concatenate([points, np.linspace(0, 1, 2001)]))
         q = steady_quantities(exact, P)
         F = exact.fields(points)
-        unc = ExactSmallStrain(scene).uncertainty(P, floor=1e-13)
+        unc = ex.uncertainty(P, floor=1e-13)
         bars = {k: unc[k] * q.scales[k] for k in q.scales}
         source, per, out = "closed form", exact.periphery(), exact.outflow()
     else:

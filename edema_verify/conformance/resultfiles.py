@@ -235,20 +235,23 @@ def load_result(path):
     return _json(path) if path.endswith(".json") or head.startswith(b"{") else _csv(path)
 
 
-def _reference(scene, times=None):
-    """(certified reference answer, description)."""
+def _reference(scene, times, dense):
+    """(certified reference answer, its own relative error per field, description); the
+    closed form's error is its measured rounding on ``dense``."""
     from ..api import solve
     if scene.regime == "dynamic":
         ref = solve(scene, "fem", tol=1e-7, times=times)
-        return ref, "fem P2, tol 1e-7 (certified over the file's times)"
+        return ref, ref.error_estimate, "fem P2, tol 1e-7 (certified over the file's times)"
     if scene.kinematics == "small":
-        from ..exact import exact_solution
-        return exact_solution(scene), "closed-form small-strain solution"
+        from ..exact import ExactSmallStrain
+        ex = ExactSmallStrain(scene)
+        return ex.solution(), ex.uncertainty(dense), "closed-form small-strain solution"
     from ..errors import ConvergenceError
     try:
-        return solve(scene, "spectral", tol=1e-10), "spectral, tol 1e-10"
+        ref, what = solve(scene, "spectral", tol=1e-10), "spectral, tol 1e-10"
     except ConvergenceError:
-        return solve(scene, "fem", tol=1e-9), "fem P2, tol 1e-9"
+        ref, what = solve(scene, "fem", tol=1e-9), "fem P2, tol 1e-9"
+    return ref, ref.error_estimate, what
 
 
 def grade(path, tol=1e-6):
@@ -261,13 +264,10 @@ def grade(path, tol=1e-6):
     if scene.regime == "dynamic":
         times = np.unique(np.concatenate([e["t"] for e in entries]))
         times = times[times > 0] if np.any(times > 0) else times
-    ref, what = _reference(scene, times)
-    est = ref.error_estimate or {}
-    rows = []
     dense = np.linspace(0.0, 1.0, 2001)
-    if ref.backend == "exact":
-        from ..exact import ExactSmallStrain
-        est = ExactSmallStrain(scene).uncertainty(dense)
+    ref, est, what = _reference(scene, times, dense)
+    est = est or {}
+    rows = []
     for e in entries:
         dyn = e.get("t") is not None
         F = ref.fields(e["R"], e["t"]) if dyn else ref.fields(e["R"])

@@ -1,4 +1,4 @@
-"""The CLI's study verbs (``report``, ``convergence``, ``compare``, ``stress``, ``backends``, ...).
+"""The CLI's verbs (``solve``, ``report``, ``convergence``, ``compare``, ``stress``, ``backends``, ...).
 
 Each verb is a thin layer over a module of the library, imported when the verb runs.
 Work longer than a few seconds reports progress on stderr.
@@ -29,7 +29,18 @@ def _verb(sub, name, help, func, out=None, quick=False, backend=False):
 
 
 def register(sub):
-    from .cli import add_scene_arguments
+    from .cliargs import add_scene_arguments
+    s = sub.add_parser("solve", help="solve one scene with one backend")
+    add_scene_arguments(s, required=True)
+    s.add_argument("--backend", required=True, help="a backend name, or package.module:Class")
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--n", type=int)
+    g.add_argument("--tol", type=float)
+    s.add_argument("--at", help="comma-separated R (dimensionless, or m with --units si)")
+    s.add_argument("--times", help="comma-separated t (dimensionless, or s with --units si)")
+    s.add_argument("--units", choices=("dimensionless", "si"), default="dimensionless")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=_solve)
     r = _verb(sub, "report", "paper figures, comparisons, work-precision, claims verdicts", _report,
               out="edema-report", quick=True, backend=True)
     add_scene_arguments(r)
@@ -75,7 +86,7 @@ def _backends_arg(args):
 
 
 def _report(args):
-    from .cli import scene_from_args
+    from .cliargs import scene_from_args
     from .jsonio import jsonable
     from .report import build_report
     spec = scene_from_args(args) if (args.scene or args.scene_file or args.set) else None
@@ -123,7 +134,7 @@ def _convergence(args):
 
 def _compare(args):
     from .benchmarks import compare_steady
-    from .cli import scene_from_args
+    from .cliargs import scene_from_args
     from .jsonio import jsonable
     spec = scene_from_args(args)
     scene = spec.scene
@@ -265,7 +276,7 @@ def _thresholds(text, scales):
 
 
 def _map(args):
-    from .cli import scene_from_args
+    from .cliargs import scene_from_args
     from .damagemap import MapSpec, parse_axis, run_map
     from .jsonio import jsonable
     spec = scene_from_args(args)
@@ -282,4 +293,56 @@ def _map(args):
         print(f"map: {summary['points']} points ({o['ok']} ok, {o['no_solution']} no steady state, {o['failed']} "
               f"failed) in {summary['wall_time_s']:.1f} s on {summary['engine']}; "
               f"{summary['resumed_chunks']} chunks resumed; files in {args.out}")
+    return 0
+
+
+def _solve(args) -> int:
+    import math
+    from .cliargs import floats, scene_from_args
+    from .api import get_backend
+    from .jsonio import solution_record
+    from .scenefile import Units
+    spec = scene_from_args(args)
+    scene = spec.scene
+    if args.n is not None and args.n < 1:
+        raise ValidationError(f"--n must be an integer >= 1, got {args.n}")
+    if args.tol is not None and not (args.tol > 0 and math.isfinite(args.tol)):
+        raise ValidationError(f"--tol must be finite and > 0, got {args.tol}")
+    units = None
+    if args.units == "si":
+        if spec.scales is None:
+            raise ValidationError("--units si needs a scene in SI units (--scene table2 or a --scene-file with [si])")
+        units = Units(spec.scales)
+    at = floats(args.at, "--at") if args.at else None
+    times = floats(args.times, "--times") if args.times else None
+    if units is not None:
+        at, times = units.points(at), units.times(times)
+    if times is not None and scene.regime != "dynamic":
+        raise ValidationError("--times applies to dynamic scenes only")
+    be = get_backend(args.backend)
+    be.check(scene)
+    opts = {"times": times} if (times is not None and args.tol is not None) else {}
+    t0 = time.perf_counter()
+    sol = be.solve(scene, n=args.n, tol=args.tol, **opts)
+    wall = time.perf_counter() - t0
+    rec = solution_record(sol, spec.label, args.backend, at, times, wall, units=units)
+    if args.json:
+        print(json.dumps(rec))
+        return 0
+    d = rec["diagnostics"]
+    print(f"{spec.label} / {args.backend}: converged in {wall:.3f} s (resolution {d.get('resolution')})")
+    est = d.get("error_estimate")
+    if est:
+        print(f"certified relative error ≤ {est['relative']:.2e} in every reported quantity ({est['method']})")
+    a = rec["at"]
+    unit = lambda k: f" [{rec['units'][k]}]" if "units" in rec else ""
+    print(f"{'R' + unit('R'):>14} {'p' + unit('p'):>16} {'u' + unit('u'):>16} {'J':>12}")
+    idx = range(len(a["R"])) if len(a["R"]) <= 21 else np.linspace(0, len(a["R"]) - 1, 21).astype(int)
+    last = (lambda v: v[-1]) if "t" in rec else (lambda v: v)
+    for i in idx:
+        print(f"{a['R'][i]:14.6g} {last(a['p'])[i]:16.8g} {last(a['u'])[i]:16.8g} {last(a['J'])[i]:12.8g}")
+    if "periphery" in rec:
+        print("periphery:", ", ".join(f"{k} = {v:.6g}" for k, v in rec["periphery"].items()))
+    if "t_ss" in rec:
+        print("t_ss:", rec["t_ss"], unit("t_ss"))
     return 0

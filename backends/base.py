@@ -3,7 +3,9 @@
 A backend is a subclass of :class:`Backend`. It must
 
 1. set ``name`` (its registry key), ``serves`` (the set of (kinematics, regime)
-   pairs it can solve: ``("finite" | "small", "steady" | "dynamic")``) and
+   pairs it can solve: ``("finite" | "small", "steady" | "dynamic")``; a pair means the
+   radial Scene, a triple (kinematics, regime, geometry) names a lesion-scene geometry,
+   ``"axisymmetric"`` or ``"3d"``, see :func:`geometry_of`) and
    ``orders`` (its convergence orders per norm, ``{"max": p, "L2": p, "H1": p}``, each
    a number or a range ``(lo, hi)`` for a rate that lies between two orders over the
    refinements studied; ``{}`` with ``convergence = "exponential"`` for a method
@@ -41,6 +43,7 @@ It may
    ``fixed``                    fixed resolutions drawn as an extra work-precision curve
    ``dynamic_settings``         spatial resolutions of its dynamic work-precision curve
    ``expected_failures``        ``{check name: reason}`` for the conformance kit
+   ``dynamic_keeps_times``      ``_solve`` takes ``times`` (output times to store) for dynamic scenes
    ===========================  ==============================================================
 
 One rule for options: :meth:`Backend.solve` accepts ``n`` or ``tol`` (not both) and
@@ -87,9 +90,19 @@ import numpy as np
 from edema_verify.errors import Unsupported, ValidationError
 from edema_verify.norms import max_abs
 
-__all__ = ["Backend", "Unsupported", "compare_points", "field_differences"]
+__all__ = ["Backend", "Unsupported", "compare_points", "field_differences", "geometry_of", "served"]
 
 COMMON_OPTIONS = ("level", "guess", "times")
+
+
+def geometry_of(scene) -> str:
+    """A scene's geometry: "radial" for the radial Scene, else its ``geometry`` ("axisymmetric", "3d")."""
+    return getattr(scene, "geometry", "radial")
+
+
+def served(entries) -> frozenset:
+    """``serves`` as (kinematics, regime, geometry) triples (a pair is radial)."""
+    return frozenset(tuple(e) if len(e) == 3 else (e[0], e[1], "radial") for e in entries)
 
 
 def compare_points(sol) -> np.ndarray:
@@ -126,6 +139,7 @@ class Backend:
     fixed: list = []
     dynamic_settings: list = []
     expected_failures: dict = {}
+    dynamic_keeps_times = False
 
     certify_order = None
     dynamic_certify_order = None
@@ -144,11 +158,14 @@ class Backend:
         return float(self.orders.get("max", self.orders.get("L2", 2.0)))
 
     def check(self, scene):
-        """Raise :class:`Unsupported` unless (kinematics, regime) is served."""
-        key = (scene.kinematics, scene.regime)
-        if key not in self.serves:
+        """Raise :class:`Unsupported` unless (kinematics, regime, geometry) is served."""
+        geo = geometry_of(scene)
+        entries = served(self.serves)
+        if (scene.kinematics, scene.regime, geo) not in entries:
+            what = lambda k, r, g: f"{r} {k}" + ("" if g == "radial" else f" {g}")
             raise Unsupported(f"backend {self.name!r} cannot serve {scene.regime} {scene.kinematics}-strain "
-                              f"scenes (serves: {', '.join(f'{r} {k}' for k, r in sorted(self.serves))})")
+                              f"{'' if geo == 'radial' else geo + ' '}scenes "
+                              f"(serves: {', '.join(what(*e) for e in sorted(entries))})")
 
     def _check_options(self, options, fixed):
         allowed = set(self.options) | ({"level", "guess"} if fixed else set()) | {"times"}
@@ -198,7 +215,9 @@ class Backend:
             if not (isinstance(tol, (int, float, np.floating)) and tol > 0 and math.isfinite(tol)):
                 raise ValidationError(f"tol must be finite and > 0, got {tol}")
             return self._solve_tol(scene, float(tol), **options)
-        options.pop("times", None)
+        times = options.pop("times", None)
+        if times is not None and scene.regime == "dynamic" and self.dynamic_keeps_times:
+            options["times"] = np.asarray(times, dtype=float)
         n = (self.dynamic_n if scene.regime == "dynamic" else self.default_n) if n is None else n
         if not (isinstance(n, (int, np.integer)) and n >= 1):
             raise ValidationError(f"n must be an integer >= 1, got {n!r}")
@@ -214,8 +233,10 @@ class Backend:
         from edema_verify.certify import certify_dynamic, certify_steady
         if scene.regime == "dynamic":
             t = np.linspace(0.0, scene.t_end, 11)[1:] if times is None else np.asarray(times, dtype=float)
+            keep = {"times": t} if self.dynamic_keeps_times else {}
             return certify_dynamic(self, scene, tol,
-                                   lambda n, level, rtol: self._solve(scene, n, level=level, rtol=rtol, **options),
+                                   lambda n, level, rtol: self._solve(scene, n, level=level, rtol=rtol, **keep,
+                                                                      **options),
                                    n0=self.dynamic_tol_n, order=self.richardson_order("dynamic"), times=t,
                                    max_level=self.dynamic_max_level)
         return certify_steady(self, scene, tol,

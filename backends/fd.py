@@ -82,11 +82,14 @@ class FDSystem:
         self.wm = hR / (hL * (hL + hR))
         d1, d2 = h[-1], h[-1] + h[-2]
         self.wN = (1.0 / d1 + 1.0 / d2, -d2 / (d1 * (d2 - d1)), d1 / (d2 * (d2 - d1)))
-        # the rows of node i touch nodes i-1..i+1 only (row N also N-2): colour nodes mod 3
-        n = 2 * (N + 1)
-        node = np.arange(n) // 2
-        self._jac = jac or ColouredJacobian(_node_pattern(N),
-                                            [np.flatnonzero((node % 3) * 2 + (np.arange(n) % 2) == g) for g in range(6)])
+        # node strains as stencils: er_n,i = Σ_d Er[d, i] u_{i+d}, et_n,i = Σ_d Et[d, i] u_{i+d}, d = −2…1
+        Er, Et = np.zeros((4, N + 1)), np.zeros((4, N + 1))
+        Er[3, 0] = Et[3, 0] = 1.0 / h[0]                 # R = 0: u′ ≈ u_1/h_0 and et = u′
+        Er[1, 1:-1], Er[2, 1:-1], Er[3, 1:-1] = -self.wm, self.wm - self.wp, self.wp
+        Et[2, 1:] = 1.0 / R[1:]
+        Er[2, -1], Er[1, -1], Er[0, -1] = self.wN
+        self._Er, self._Et = Er, Et
+        self._jac = jac
 
     def split(self, x):
         return x[0::2], x[1::2]
@@ -135,7 +138,88 @@ class FDSystem:
         return F
 
     def jacobian(self, x):
-        return self._jac(self.residual, x)
+        """The exact Jacobian, assembled in band storage (interleaved unknowns: 5 below, 3 above
+        the diagonal) from the physics core's derivatives (Taylor-tested against complex step)."""
+        if self._jac is not None:
+            return self._jac(self.residual, x)
+        from edema_verify.newton import Banded
+        s, N, h, Rm = self.scene, self.N, self.h, self.Rm
+        kin = s.kinematics
+        u, p = self.split(x)
+        er_m, et_m = self.mid_strains(u)
+        er_n, et_n = self.node_strains(u)
+        (m_r, m_t), _, _ = physics.fluid_derivatives(er_m, et_m, kin)
+        m_m = physics.fluid_coefficients(er_m, et_m, kin)[0]
+        _, (J_r, J_t), (c_r, c_t) = physics.fluid_derivatives(er_n, et_n, kin)
+        _, J_n, c_n = physics.fluid_coefficients(er_n, et_n, kin)
+        Sr_r, Sr_t, _, _ = physics.stress_derivatives(er_m, et_m, s.lam, s.mu, kin)
+        _, _, St_r, St_t = physics.stress_derivatives(er_n, et_n, s.lam, s.mu, kin)
+        dp = np.diff(p) / h
+        L, U = 5, 3
+        ab = np.zeros((L + U + 1, 2 * (N + 1)))
+        nodes = np.arange(N + 1)
+        mids = np.arange(N)
+
+        def put(rows, cols, vals):
+            """A[rows, cols] += vals for rows, cols in one arithmetic progression (one diagonal,
+            so one band row: a strided slice, no fancy indexing)."""
+            if cols.size == 0:
+                return
+            step = int(cols[1] - cols[0]) if cols.size > 1 else 1
+            ab[U + int(rows[0]) - int(cols[0]), int(cols[0]):int(cols[-1]) + 1:step] += vals
+
+        def node_u(row_of, i, d_r, d_t):
+            """Row quantity depending on node strains at nodes i: d_r ∂er_n + d_t ∂et_n."""
+            for d in range(4):
+                k = i + d - 2
+                ok = (k >= 0) & (k <= N)
+                put(row_of(i[ok]), 2 * k[ok], d_r[ok] * self._Er[d, i[ok]] + d_t[ok] * self._Et[d, i[ok]])
+
+        def mid_u(row_of, j, sign, d_r, d_t):
+            """Row quantity depending on the midpoint strains of interval j (nodes j, j+1)."""
+            put(row_of(j), 2 * j, sign * (-d_r / h[j] + 0.5 * d_t / Rm[j]))
+            put(row_of(j), 2 * j + 2, sign * (d_r / h[j] + 0.5 * d_t / Rm[j]))
+
+        prow = lambda i: 2 * i + 1
+        urow = lambda i: 2 * i
+        W = self.LpL * self.VL + self.LpR * self.VR
+        # mass: J_n (Y − p) W + flux_i − flux_{i−1}, flux_j = Rm_j² m_m,j dp_j
+        put(prow(nodes), 2 * nodes + 1, -J_n * W)
+        node_u(prow, nodes, (s.Y - p) * W * J_r, (s.Y - p) * W * J_t)
+        g = Rm ** 2 * m_m / h
+        for sign, row_of in ((1.0, prow), (-1.0, lambda j: prow(j + 1))):
+            put(row_of(mids), 2 * mids + 3, sign * g)
+            put(row_of(mids), 2 * mids + 1, -sign * g)
+            mid_u(row_of, mids, sign, Rm ** 2 * dp * m_r, Rm ** 2 * dp * m_t)
+        G = s.gamma
+        last = prow(N)
+        cols = np.arange(max(0, last - L), min(ab.shape[1], last + U + 1))
+        if math.isinf(G):                                                # p_N = p_outer
+            ab[U + last - cols, cols] = 0.0
+            ab[U, last] = 1.0
+        else:                                                            # (row − c_n Γ (p_N − p_outer))/(1 + Γ)
+            pout = s.terms.p_outer
+            ab[U + last - cols, cols] /= 1.0 + G
+            ab[U, last] -= G * c_n[-1] / (1.0 + G)
+            k = G * (p[-1] - pout) / (1.0 + G)
+            node_u(prow, np.array([N]), -k * c_r[-1:], -k * c_t[-1:])
+        # momentum at interior nodes: T_i − T_{i−1} − A2_i S_ΘΘ,n − c_n (VL dp_{i−1} + VR dp_i)
+        inner = nodes[1:-1]
+        T_r, T_t = Rm ** 2 * Sr_r, Rm ** 2 * Sr_t
+        mid_u(urow, inner, 1.0, T_r[inner], T_t[inner])                # T_i: interval i
+        mid_u(lambda j: urow(j + 1), inner - 1, -1.0, T_r[inner - 1], T_t[inner - 1])   # −T_{i−1}
+        A2 = self.A2[inner]
+        node_u(urow, inner, -A2 * St_r[inner], -A2 * St_t[inner])
+        VL, VR = self.VL[inner], self.VR[inner]
+        cn = c_n[inner]
+        put(urow(inner), 2 * inner - 1, cn * VL / h[inner - 1])
+        put(urow(inner), 2 * inner + 1, -cn * (VL / h[inner - 1] - VR / h[inner]))
+        put(urow(inner), 2 * inner + 3, -cn * VR / h[inner])
+        coup = VL * dp[inner - 1] + VR * dp[inner]
+        node_u(urow, inner, -coup * c_r[inner], -coup * c_t[inner])
+        ab[U, 0] = 1.0                                                   # u_0 = 0, u_N = u_outer
+        ab[U, 2 * N] = 1.0
+        return Banded(ab, L, U)
 
     def admissible(self, x):
         if self.scene.kinematics == "small":
@@ -161,9 +245,9 @@ class FDBackend(Backend):
     dynamic_orders = {"p": {"max": 2.0, "L2": 2.0}, "u": {"max": 2.0, "L2": 2.0}}
     default_n = 400
     dynamic_n = 200
-    tol_n = 25
+    tol_n = 100            # the first triple 100/200/400 is asymptotic on fig3 (25/50/100 was not in the maxima)
     dynamic_tol_n = 50
-    max_level = 14
+    max_level = 12         # cap 100·2^12 = 409,600 cells
     extrapolate = True
     options = {"graded": "cluster nodes in boundary layers (default True)",
                "rtol": "dynamic: BDF relative tolerance (default 1e-8)",
@@ -174,14 +258,16 @@ class FDBackend(Backend):
     tolerances = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]
     dynamic_settings = [100, 200, 400, 800, 1600, 3200]
 
-    def _solve(self, scene, n, level=0, guess=None, graded=True, rtol=1e-8, **newton_opts):
+    dynamic_keeps_times = True
+
+    def _solve(self, scene, n, level=0, guess=None, graded=True, rtol=1e-8, times=None, **newton_opts):
         if scene.regime == "dynamic":
             from .fd_dynamic import solve_dynamic
-            return solve_dynamic(scene, n * 2 ** level, rtol=rtol)
+            return solve_dynamic(scene, n * 2 ** level, rtol=rtol, times=times)
         t0 = time.perf_counter()
         R = layer_grid(scene, n, level, graded=graded, origin=ORIGIN)
         first = FDSystem(scene, R)
-        make = lambda sc: first if sc is scene else FDSystem(sc, R, jac=first._jac)
+        make = lambda sc: first if sc is scene else FDSystem(sc, R)
         zeros = lambda st: np.zeros(2 * (st.N + 1))
         warm = None
         if guess is not None:

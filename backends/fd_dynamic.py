@@ -127,14 +127,26 @@ class MOLSystem:
         du = np.where(R > 0, e - 2.0 * u / Rs, e / 3.0)
         return {"u": u, "du": du, "p": p, "dp": dp, "e": e}
 
+    def centre_rows(self):
+        """Rows giving (p(0, t), e(0, t)) from the state y = (p, c): p extrapolated even in r
+        from the first two cell centres (as :meth:`fields_at`), e = (p + c)/M."""
+        rc = self.rc
+        w = rc[0] ** 2 / (rc[1] ** 2 - rc[0] ** 2)
+        rows = np.zeros((2, self.N + 1))
+        rows[0, 0], rows[0, 1] = 1.0 + w, -w
+        rows[1] = rows[0] / self.M
+        rows[1, -1] = 1.0 / self.M
+        return rows
+
     def steady(self):
         """The discrete steady state: g(p) = 0 (a tridiagonal solve)."""
         return spla.spsolve(self.A, -self.capillary)
 
 
-def solve_dynamic(scene, n, rtol=1e-8, atol=None):
+def solve_dynamic(scene, n, rtol=1e-8, atol=None, times=None):
     """The fd method-of-lines answer of a dynamic scene on about ``n`` cells at BDF tolerance
-    ``rtol`` (a verified DynamicSolution; ConvergenceError if BDF fails)."""
+    ``rtol`` (a verified DynamicSolution; ConvergenceError if BDF fails); the states at
+    ``times`` (and the default output times) are kept, any other is re-integrated."""
     check_forcing(scene, "fd")
     t0 = time.perf_counter()
     faces = layer_grid(scene, n, graded=True)
@@ -142,16 +154,17 @@ def solve_dynamic(scene, n, rtol=1e-8, atol=None):
     p0 = sysm.consistent_start()
     atol = 1e-3 * rtol * max(abs(scene.Y), 1e-300) if atol is None else atol
     t1 = time.perf_counter()
+    watch = lambda t, p: sysm.g(p).sum() + (sysm.Q(t).sum() if sysm.sourced else 0.0)
     res = integrate(sysm.form, p0, sysm.steady(), scene.t_end, rtol, atol,
-                    source=sysm.source if sysm.sourced else None, name="fd (method of lines)")
+                    source=sysm.source if sysm.sourced else None, name="fd (method of lines)",
+                    rows=sysm.centre_rows(), keep=DynamicSolution.keep_times(scene, times), monitor=watch)
     t2 = time.perf_counter()
-    drift = float(np.max(np.abs([sysm.g(res.y[:, k]).sum() + (sysm.Q(t).sum() if sysm.sourced else 0.0)
-                                 for k, t in enumerate(res.t)])))
+    drift = float(np.max(np.abs(res.monitor)))
     return DynamicSolution(scene=scene, backend="fd", system=sysm, ode=res, steady=res.p_inf,
                            resolution={"cells": sysm.N, "n": n, "rtol": rtol, "atol": atol},
                            setup_time=t1 - t0, solve_time=t2 - t1,
                            diagnostics={"nfev": int(res.nfev), "njev": int(res.njev), "nlu": int(res.nlu),
-                                        "steps": int(res.t.size - 1), "constraint_drift": drift,
+                                        "steps": int(res.t.size - 1), "checkpoints": len(res.checkpoints), "constraint_drift": drift,
                                         "initial_values": (f"consistent uniform p0 = {p0[0]:.6g} (u = 0)" if not scene.forced
                                                            else "prescribed p(r, 0), shifted onto the constraint"),
                                         "integrator": "scipy BDF, sparse bordered mass-matrix form"})

@@ -187,7 +187,8 @@ class FEMBackend(Backend):
     serves = frozenset({("finite", "steady"), ("small", "steady"), ("small", "dynamic")})
     default_n = 100
     dynamic_n = 100
-    tol_n = 8
+    tol_n = 32             # 8/16/32 and 16/32/64 were pre-asymptotic on fig3 (every solve costs ~4 ms of overhead)
+    max_level = 10         # cap 32·2^10 = 32,768 elements
     options = {"graded": "cluster nodes in boundary layers (default True)",
                "rtol": "dynamic: BDF relative tolerance (default 1e-8)",
                "times": "dynamic --tol: the times the estimate covers",
@@ -216,13 +217,12 @@ class FEMBackend(Backend):
         self.tolerances = [1e-4, 1e-5, 1e-6, 1e-7] if degree == 1 else [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]
         self.dynamic_settings = ([50, 100, 200, 400, 800, 1600] if degree == 1 else [12, 25, 50, 100, 200, 400])
 
-    def _solve_dynamic(self, scene, n, rtol=1e-8, **_):
-        from .fem_dynamic import solve_dynamic
-        return solve_dynamic(scene, n, self.degree, rtol=rtol, name=self.name)
+    dynamic_keeps_times = True
 
-    def _solve(self, scene, n, level=0, guess=None, graded=True, rtol=1e-8, **newton_opts):
+    def _solve(self, scene, n, level=0, guess=None, graded=True, rtol=1e-8, times=None, **newton_opts):
         if scene.regime == "dynamic":
-            return self._solve_dynamic(scene, n * 2 ** level, rtol=rtol)
+            from .fem_dynamic import solve_dynamic
+            return solve_dynamic(scene, n * 2 ** level, self.degree, rtol=rtol, name=self.name, times=times)
         t0 = time.perf_counter()
         nodes = layer_grid(scene, n, level, graded=graded, origin=ORIGIN[self.degree])
         mesh = LagrangeMesh(nodes, self.degree)

@@ -153,6 +153,15 @@ class FEMMOLSystem:
             C = C + np.array([self.load(ti).sum() for ti in np.atleast_1d(t)])
         return C
 
+    def centre_rows(self):
+        """Rows giving (p(0, t), e(0, t)) from the state y = (p_free, c): the dof at r = 0,
+        e = (p + c)/M."""
+        k = int(np.flatnonzero(self.free == int(np.argmin(np.abs(self._locs))))[0])
+        rows = np.zeros((2, self.free.size + 1))
+        rows[0, k] = 1.0
+        rows[1, k] = rows[1, -1] = 1.0 / self.M
+        return rows
+
     def steady(self):
         """The discrete steady pressure (free unknowns)."""
         fr = self.free
@@ -190,7 +199,7 @@ class FEMMOLSystem:
         return {"u": u, "du": du, "p": p, "dp": dp, "e": e}
 
 
-def solve_dynamic(scene, n, degree=2, rtol=1e-8, atol=None, name="fem"):
+def solve_dynamic(scene, n, degree=2, rtol=1e-8, atol=None, name="fem", times=None):
     """The Galerkin method-of-lines answer of a dynamic scene on about ``n`` elements of
     degree ``degree`` at BDF tolerance ``rtol`` (a verified DynamicSolution)."""
     check_forcing(scene, name)
@@ -200,11 +209,13 @@ def solve_dynamic(scene, n, degree=2, rtol=1e-8, atol=None, name="fem"):
     p0 = sysm.consistent_start()
     atol = 1e-3 * rtol * max(abs(scene.Y), 1e-300) if atol is None else atol
     t1 = time.perf_counter()
+    watch = None if sysm.gradC is None else (lambda t, p: float(sysm.constraint(p[None, :], t)[0]))
     res = integrate(sysm.form, p0, sysm.steady(), scene.t_end, rtol, atol,
-                    source=sysm.source if sysm.sourced else None, name=f"{name} (method of lines)")
+                    source=sysm.source if sysm.sourced else None, name=f"{name} (method of lines)",
+                    rows=sysm.centre_rows(), keep=DynamicSolution.keep_times(scene, times), monitor=watch)
     t2 = time.perf_counter()
     if sysm.gradC is not None:
-        drift = float(np.max(np.abs(sysm.constraint(res.y.T, res.t)))) / max(float(np.abs(sysm.capillary).sum()), 1e-300)
+        drift = float(np.max(np.abs(res.monitor))) / max(float(np.abs(sysm.capillary).sum()), 1e-300)
         start = (f"consistent uniform p0 = {p0[0]:.6g} (u = 0)" if not scene.forced
                  else "prescribed p(r, 0), interpolated and shifted onto the constraint")
     else:
@@ -216,6 +227,6 @@ def solve_dynamic(scene, n, degree=2, rtol=1e-8, atol=None, name="fem"):
                                        "rtol": rtol, "atol": atol, "unknowns": int(p0.size)},
                            setup_time=t1 - t0, solve_time=t2 - t1,
                            diagnostics={"nfev": int(res.nfev), "njev": int(res.njev), "nlu": int(res.nlu),
-                                        "steps": int(res.t.size - 1), "constraint_drift": drift,
+                                        "steps": int(res.t.size - 1), "checkpoints": len(res.checkpoints), "constraint_drift": drift,
                                         "initial_values": start,
                                         "integrator": "scipy BDF, sparse bordered mass-matrix form"})

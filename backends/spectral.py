@@ -28,15 +28,17 @@ fails loudly.
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 
 import numpy as np
 
 from edema_verify import physics
+from edema_verify.certify import SAFETY
 from edema_verify.errors import ConvergenceError, ValidationError
 from edema_verify.newton import solve_nonlinear
-from edema_verify.norms import field_scale
+from edema_verify.norms import SCALE_FLOOR
 from edema_verify.solution import Solution
 
 from .base import Backend
@@ -45,10 +47,13 @@ __all__ = ["SpectralBackend", "SpectralSystem", "pieces", "cheb", "cheb_coeffici
 
 STIFF = 16.0            # √Lp · width above which a layer is split
 N_MAX = 256             # points per piece before giving up
+MARGIN = 2.0            # --tol: the next N aims its predicted estimate at tol / MARGIN
 
 
+@functools.lru_cache(maxsize=64)
 def cheb(N):
-    """Lobatto points x_j = −cos(πj/N) (ascending) and the differentiation matrix."""
+    """Lobatto points x_j = −cos(πj/N) (ascending) and the differentiation matrix (cached;
+    callers must not modify them)."""
     if N == 0:
         return np.array([0.0]), np.zeros((1, 1))
     j = np.arange(N + 1)
@@ -60,15 +65,31 @@ def cheb(N):
     return x, D
 
 
+def _line(x, y):
+    """Least-squares (slope, intercept) of y against x."""
+    xm, ym = x.mean(), y.mean()
+    slope = float(np.dot(x - xm, y - ym) / np.dot(x - xm, x - xm))
+    return slope, float(ym - slope * xm)
+
+
 def cheb_coefficients(values):
-    """Chebyshev coefficients of the interpolant of values at the Lobatto points (DCT-I)."""
-    from scipy.fft import dct
-    v = np.asarray(values, dtype=float)[::-1]      # descending cos(πj/N) order
-    N = v.size - 1
-    c = dct(v, type=1) / N
-    c[0] /= 2.0
-    c[-1] /= 2.0
-    return c
+    """Chebyshev coefficients of the interpolant of values at the Lobatto points (DCT-I);
+    ``values`` (N+1,) or (N+1, k) for k fields at once."""
+    v = np.asarray(values, dtype=float)
+    return _dct_matrix(v.shape[0] - 1) @ v
+
+
+@functools.lru_cache(maxsize=64)
+def _dct_matrix(N):
+    """C with c = C v: the DCT-I of values at the ascending Lobatto points x_j = −cos(πj/N),
+    c_k = (2/N) Σ″_j v_j T_k(x_j) (Σ″: halved end terms; c_0, c_N halved once more)."""
+    if N == 0:
+        return np.ones((1, 1))
+    j = np.arange(N + 1)
+    C = (2.0 / N) * np.cos(np.pi * np.outer(j, N - j) / N)        # T_k(x_j) = cos(πk(N − j)/N)
+    C[:, [0, N]] *= 0.5
+    C[[0, N]] *= 0.5
+    return C
 
 
 def pieces(scene):
@@ -112,14 +133,35 @@ class _Piece:
 
     def chebyshev(self, vals):
         """Chebyshev coefficients (N+1, k) of the interpolants of nodal ``vals`` (k, N+1)."""
-        return np.array([cheb_coefficients(v) for v in vals]).T
+        return cheb_coefficients(np.asarray(vals).T)
 
-    def evaluate(self, coef, R):
-        """The interpolants with coefficients ``coef`` (N+1, k) at R, shape (k, len(R)):
-        T_j(x) = cos(j arccos x), all j at once, then one matrix product."""
+    def evaluate(self, vals, R):
+        """The interpolants of nodal ``vals`` (N+1, k) at R, shape (k, len(R)), by the
+        barycentric formula for the Lobatto points (weights (−1)^j, halved at the ends;
+        exact node values where R hits a node)."""
         x = np.clip(2.0 * (R - self.a) / (self.b - self.a) - 1.0, -1.0, 1.0)
-        T = np.cos(np.arccos(x)[:, None] * np.arange(coef.shape[0])[None, :])
-        return (T @ coef).T
+        xj, w = _lobatto_weights(self.N)
+        diff = x[:, None] - xj[None, :]
+        hit = diff == 0.0
+        exact = hit.any()
+        if exact:
+            diff[hit] = 1.0
+        K = w / diff
+        out = (K @ vals) / K.sum(axis=1)[:, None]
+        if exact:
+            rows, cols = np.nonzero(hit)
+            out[rows] = vals[cols]
+        return out.T
+
+
+@functools.lru_cache(maxsize=64)
+def _lobatto_weights(N):
+    """Lobatto points (ascending, as :func:`cheb`) and their barycentric weights."""
+    x = cheb(N)[0]
+    w = (-1.0) ** np.arange(N + 1)
+    w[[0, -1]] *= 0.5
+    return x, w
+
 
 
 class SpectralSystem:
@@ -292,39 +334,80 @@ class SpectralSystem:
             x[self.off[k] + n:self.off[k + 1]] = p
         return x
 
+    def coefficients(self, x):
+        """Chebyshev coefficients per piece, (N+1, 4) for (u, u′, p, p′)."""
+        return [pc.chebyshev(np.array([u, pc.D @ u, p, pc.D @ p])) for pc, (u, p) in zip(self.P, self.split(x))]
+
     def evaluator(self, x):
-        parts = self.split(x)
-        coef = [pc.chebyshev(np.array([u, pc.D @ u, p, pc.D @ p])) for pc, (u, p) in zip(self.P, parts)]
+        """R -> {u, du, p, dp}: the piecewise interpolants (du = D u, dp = D p at the nodes)."""
+        vals = [np.column_stack([u, pc.D @ u, p, pc.D @ p]) for pc, (u, p) in zip(self.P, self.split(x))]
         edges = np.array([pc.b for pc in self.P[:-1]])
 
         def interp(R):
             R = np.asarray(R, dtype=float)
             flat = R.ravel()
-            idx = np.searchsorted(edges, flat, side="left")
-            out = np.empty((4, flat.size))
-            for k, pc in enumerate(self.P):
-                sel = idx == k
-                if np.any(sel):
-                    out[:, sel] = pc.evaluate(coef[k], flat[sel])
+            if len(self.P) == 1:
+                out = self.P[0].evaluate(vals[0], flat)
+            else:
+                idx = np.searchsorted(edges, flat, side="left")
+                out = np.empty((4, flat.size))
+                for k, pc in enumerate(self.P):
+                    sel = idx == k
+                    if np.any(sel):
+                        out[:, sel] = pc.evaluate(vals[k], flat[sel])
             return {name: out[i].reshape(R.shape) for i, name in enumerate(("u", "du", "p", "dp"))}
         return interp
 
-    def tail(self, x, frac=1.0 / 6.0):
+    def tail(self, coef, frac=1.0 / 6.0):
         """Relative envelope of the trailing coefficients, per field (the plateau rule)."""
-        parts = self.split(x)
-        allp = np.concatenate([p for _, p in parts])
+        scale = self._scales(coef)
         est = {}
-        for name, i in (("u", 0), ("p", 1)):
-            vals = np.concatenate([pr[i] for pr in parts])
-            scale = field_scale(vals, allp)
+        for name, i in (("u", 0), ("p", 2)):
             worst = 0.0
-            for pr in parts:
-                c = np.abs(cheb_coefficients(pr[i]))
-                k = max(3, int(math.ceil(frac * c.size)))
-                worst = max(worst, float(c[-k:].max()))
+            for c in coef:
+                a = np.abs(c[:, i])
+                k = max(3, int(math.ceil(frac * a.size)))
+                worst = max(worst, float(a[-k:].max()))
             est[name] = worst
-            est[name + "_rel"] = worst / scale
+            est[name + "_rel"] = worst / scale[name]
         return est
+
+    @staticmethod
+    def _scales(coef):
+        """Field scales (norms.field_scale) bounded from the coefficients: Σ|c_k| ≥ max|f|."""
+        p = max(float(np.abs(c[:, 2]).sum()) for c in coef)
+        u = max(float(np.abs(c[:, 0]).sum()) for c in coef)
+        return {"p": max(p, 1e-300), "u": max(u, SCALE_FLOOR * p, 1e-300)}
+
+    def decay(self, coef):
+        """Geometric decay of the Chebyshev coefficients of u and p: on each piece the envelope
+        e_k = max_{j≥k} |c_j| / scale is fitted by log e_k = a + k log ρ over its upper two
+        thirds above the rounding level (≥ 4 points). Returns (ρ, tail, resolved): the slowest
+        ρ, the largest fitted e_N, and whether every tail is at rounding level (nothing to fit)."""
+        scale = self._scales(coef)
+        rho, tail, fitted = 0.0, 0.0, False
+        N = coef[0].shape[0] - 1
+        if all(c.shape[0] == N + 1 for c in coef):          # one N on every piece: all at once
+            blocks = [np.abs(np.column_stack([c[:, 0] / scale["u"], c[:, 2] / scale["p"]])) for c in coef]
+            groups = [(N, np.hstack(blocks))]
+        else:
+            groups = [(c.shape[0] - 1, np.abs(np.column_stack([c[:, 0] / scale["u"], c[:, 2] / scale["p"]])))
+                      for c in coef]
+        for n, A in groups:
+            env = np.maximum.accumulate(A[::-1], axis=0)[::-1]          # (n+1, fields)
+            k = np.arange(n // 3, n + 1, dtype=float)
+            E = env[n // 3:]
+            ok = E > 10.0 * np.finfo(float).eps * n
+            cnt = ok.sum(axis=0)
+            logE = np.log(np.where(ok, E, 1.0))
+            for f in np.flatnonzero(cnt >= 4):
+                m = ok[:, f]
+                slope, icpt = _line(k[m], logE[m, f])
+                slope = min(slope, 0.0)
+                rho = max(rho, float(np.exp(slope)))
+                tail = max(tail, float(np.exp(icpt + slope * n)))
+                fitted = True
+        return rho, tail, not fitted
 
 
 class SpectralBackend(Backend):
@@ -364,7 +447,8 @@ class SpectralBackend(Backend):
         parts = sysm.split(res.x)
         u = np.concatenate([pr[0] if k == 0 else pr[0][1:] for k, pr in enumerate(parts)])
         p = np.concatenate([pr[1] if k == 0 else pr[1][1:] for k, pr in enumerate(parts)])
-        tail = sysm.tail(res.x)
+        coef = sysm.coefficients(res.x)
+        tail = sysm.tail(coef)
         t3 = time.perf_counter()
         sol = Solution(scene=scene, backend=self.name, R=R, u=u, p=p, interpolant=sysm.evaluator(res.x),
                         message="Newton converged", iterations=res.iterations, backward_error=res.residual,
@@ -373,7 +457,7 @@ class SpectralBackend(Backend):
                         diagnostics={"newton_step": res.step, "continuation": info["continuation"],
                                      "unknowns": int(sysm.N), "coefficient_tail": tail,
                                      "piece_edges": [pc[0] for pc in pcs] + [1.0]})
-        sol._system, sol._x = sysm, res.x
+        sol._system, sol._x, sol._coef = sysm, res.x, coef
         return sol
 
     @staticmethod
@@ -394,21 +478,27 @@ class SpectralBackend(Backend):
         return relative_differences(steady_quantities(sol, P), steady_quantities(other, P))
 
     def _solve_tol(self, scene, tol, n0=None, times=None, start=None, **newton_opts):
-        """Grow N (×1.5) and compare successive answers in every reported quantity.
-        With c_k the change from N_{k−1} to N_k (≈ the error of N_{k−1}) and
-        r = c_k/c_{k−1} the observed decay over the last N_{k−1} − N_{k−2} points (the
-        worst over the quantities above rounding), geometric convergence in N predicts
-        the next decay r^q, q = (N_k − N_{k−1})/(N_{k−1} − N_{k−2}), so the error of the
-        accepted answer N_k is c_k r^q/(1 − r^q); where the decay before was slower per
-        point (a layer not yet resolved), that slower rate predicts instead (measured
-        effectivity 1.5–3: no safety factor on top). Needs r ≤ 1/2; rounding
-        (∝ N²·eps) floors every estimate. If the changes level off above tol, the solve
-        fails loudly."""
-        from edema_verify.quantities import estimate_record, probe, relative_differences, steady_quantities, worst
+        """N from the coefficient decay, the error from two solves.
+
+        A coarse solve (N₀ = ``n0``, default 12) gives the geometric decay ρ of its Chebyshev
+        coefficients (:meth:`SpectralSystem.decay`) and the N predicted to certify tol; one
+        solve there, warm-started, follows. The change c_k from N₀ to N in each reported
+        quantity k is the error of N₀ (to within the ratio below); the error of N is
+        SAFETY · c_k r_k/(1 − r_k), r_k = (t_N/t_{N₀}) (N/N₀)^κ with t the fitted coefficient
+        tails (errors fall like the tails times N^κ, the collocation error's own growth with
+        N: κ = 2 for a quantity with u′ or p′ in it, 1.5 for the values; fig3 measured 2.0 and
+        1.6). Rounding floors every estimate (2 eps N², and near the rounding level the change
+        one more Newton correction makes). If the estimate misses tol, N grows from the finer
+        solve's decay; if the changes stop shrinking (rounding plateau) or N passes N_MAX, the
+        solve fails loudly. Two answers at rounding level (no coefficient above rounding, e.g.
+        p ≡ Ȳ, u ≡ 0 at Γ̄ = 0) are certified by their change."""
+        from edema_verify.quantities import (DERIVATIVE_QUANTITIES, estimate_record, probe, relative_differences,
+                                             steady_quantities, worst)
         t_start = time.perf_counter()
         N = int(n0 or self.tol_n)
-        sols, changes, history = [], [], []
+        sols, history = [], []
         setup = 0.0
+        eps = np.finfo(float).eps
         while True:
             prev = sols[-1] if sols else None
             try:
@@ -423,44 +513,59 @@ class SpectralBackend(Backend):
                 continue
             setup += sol.setup_time
             sols.append(sol)
+            rho, tail, resolved = sol._decay = sol._system.decay(sol._coef)
+            noise = 2.0 * eps * N * N
+            est, ratio = None, None
             if prev is not None:
-                P = probe(prev)
-                changes.append(relative_differences(steady_quantities(prev, P), steady_quantities(sol, P)))
-                history.append((N, worst(changes[-1])))
-            if len(changes) >= 2:
-                from edema_verify.certify import SAFETY
-                noise = 2.0 * np.finfo(float).eps * N * N
-                c1, c2 = changes[-2], changes[-1]
-                live = [k for k in c2 if c1[k] > 10 * noise]
-                r = max((c2[k] / c1[k] for k in live), default=0.0)
-                Ns = [x.resolution["points_per_piece"] for x in sols[-4:]]
-                q = (Ns[-1] - Ns[-2]) / max(Ns[-2] - Ns[-3], 1)
-                rn = r ** q
-                if len(changes) >= 3 and len(Ns) == 4:
-                    # a decay that slowed down (pre-asymptotic layers): predict with the slower rate
-                    c0 = changes[-3]
-                    r0 = max((c1[k] / c0[k] for k in live if c0[k] > 10 * noise), default=0.0)
-                    rn = max(rn, r0 ** ((Ns[-1] - Ns[-2]) / max(Ns[-3] - Ns[-4], 1)))
-                est = None
-                if r <= 0.5 and rn < 1.0:   # no SAFETY factor: the remainder of an accelerating sequence over-estimates
-                    est = {k: max(c2[k] * rn / (1.0 - rn), noise) for k in c2}
-                elif max(worst(c1), worst(c2)) <= tol / (10.0 * SAFETY):
-                    # changes far below tol but not decaying: rounding noise (e.g. u ≡ 0 at
-                    # Γ̄ = 0); their amplitude bounds the error
-                    est = {k: SAFETY * max(c1[k], c2[k], noise) for k in c2}
+                P = probe(sol)
+                change = relative_differences(steady_quantities(prev, P), steady_quantities(sol, P))
+                history.append((N, worst(change)))
+                Nc = prev.resolution["points_per_piece"]
+                tail_c = prev._decay[1]
+                grow = N / Nc
+                r = {k: (tail / tail_c) * grow ** (2.0 if k in DERIVATIVE_QUANTITIES else 1.5) if tail_c > 0
+                     else math.inf for k in change}
+                ratio = worst(change) / (tail_c * Nc * Nc) if tail_c > 0 else None
+                if resolved and prev._decay[2]:
+                    # both answers at rounding level: their change is rounding, and bounds it
+                    est = {k: SAFETY * max(v, noise) for k, v in change.items()}
+                elif max(r.values()) <= 0.5:
+                    est = {k: max(SAFETY * v * r[k] / (1.0 - r[k]), noise) for k, v in change.items()}
                 if est is not None and worst(est) <= tol:
-                    noise = self.rounding(sol, probe(sol))
-                    est = {k: max(v, 2.0 * noise.get(k, 0.0)) for k, v in est.items()}
+                    if tol < 1e3 * eps * N ** 3 or resolved:                 # near the rounding level: measure it
+                        rnd = self.rounding(sol, P)
+                        est = {k: max(v, 2.0 * rnd.get(k, 0.0)) for k, v in est.items()}
                     if worst(est) <= tol:
                         sol.error_estimate = estimate_record(
-                            est, "geometric remainder of the changes between successive N" if r <= 0.5 else
-                            "changes between successive N at the rounding level", decay=r)
+                            est, "geometric remainder of the change from the coarser N (decay fitted to the "
+                                 "Chebyshev coefficients)" if not resolved else "rounding level (no coefficient "
+                                 "above rounding)", decay=rho, tail_ratio=max(r.values()), coarse_n=Nc)
                         sol.setup_time, sol.solve_time = setup, time.perf_counter() - t_start - setup
                         sol.diagnostics["resolution_history"] = history
                         return sol
-                plateau = len(changes) >= 3 and worst(changes[-1]) > 0.25 * worst(changes[-3])
-                if plateau or N >= N_MAX:
-                    why = "the solution stopped improving (rounding plateau)" if plateau else f"N reached {N_MAX}"
-                    raise ConvergenceError(f"spectral: tolerance {tol:g} not reached: {why}; (N, change): "
+                if len(history) >= 3 and worst(change) > 0.25 * history[-2][1]:
+                    raise ConvergenceError(f"spectral: tolerance {tol:g} not reached: the solution stopped "
+                                           "improving (rounding plateau); (N, change): "
                                            + ", ".join(f"({n}, {c:.1e})" for n, c in history))
-            N = int(math.ceil(1.5 * N / 2.0) * 2)
+            if N >= N_MAX:
+                raise ConvergenceError(f"spectral: tolerance {tol:g} not reached: N reached {N_MAX}; (N, change): "
+                                       + ", ".join(f"({n}, {c:.1e})" for n, c in history))
+            N = min(N_MAX, self._next_n(N, rho, tail, tol, resolved, ratio))
+
+    @staticmethod
+    def _next_n(N, rho, tail, tol, resolved, ratio=None):
+        """The N predicted to certify tol: the estimate is about SAFETY · ratio · t_N · N² with
+        t_N the coefficient tail (ρ^{N−N₀} t_{N₀}) and ratio = error ÷ (t N²), measured on the
+        last pair of solves or taken as 1/4 (fig3: 1/6.5 … 1/8); aimed at tol / MARGIN, at least
+        N + 4 and at most 3N, even; ×1.5 while the decay is not geometric."""
+        if resolved:
+            nxt = N + 4
+        elif 0.0 < rho < 0.9 and tail > 0.0:
+            c = SAFETY * (0.25 if ratio is None else ratio)
+            nxt = float(N)
+            for _ in range(4):                     # N appears on both sides: a few fixed-point passes
+                nxt = N + math.log(tol / (MARGIN * c * tail * nxt * nxt)) / math.log(rho)
+            nxt = min(max(nxt, N + 4), 3.0 * N)
+        else:
+            nxt = 1.5 * N
+        return int(math.ceil(nxt / 2.0) * 2)

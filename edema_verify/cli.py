@@ -12,7 +12,13 @@ import argparse
 import os
 import sys
 
-import numpy as np
+# Single-threaded BLAS unless the user chose otherwise (set before numpy loads it): the suite's
+# dense factorisations are small (spectral: a few hundred unknowns), and OpenBLAS's threads
+# busy-wait on a shared machine (a 200×200 LU took 0.25 s with 2 threads, 0.3 ms with 1).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
 
 from .errors import ConvergenceError, Unsupported, ValidationError
 

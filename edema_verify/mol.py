@@ -22,6 +22,7 @@ on the dense ODE ẏ = 𝓜⁻¹K y.
 """
 from __future__ import annotations
 
+import copy
 import functools
 from dataclasses import dataclass
 from typing import Callable
@@ -156,25 +157,158 @@ def mass_bdf():
     return MassBDF
 
 
-class Trajectory:
-    """``t``, ``y`` (n_p, nt) and dense ``sol(t)`` in the pressure unknowns p, plus counters."""
+class _Trace:
+    """BDF's dense output of every step projected onto a few linear functionals of the state
+    (rows ``L``): O(steps × functionals) memory, exact to the same interpolant."""
 
-    def __init__(self, res, y_inf, perm):
-        self.t = res.t
+    def __init__(self, rows):
+        self.rows = rows                      # (k, m) in the integrator's (permuted, deviation) variables
+        self.t_old, self.t_new, self.h, self.order, self.D = [], [], [], [], []
+
+    def add(self, solver):
+        o = solver.order
+        self.t_old.append(solver.t_old)
+        self.t_new.append(solver.t)
+        self.h.append(solver.h_abs * solver.direction)
+        self.order.append(o)
+        self.D.append(solver.D[:o + 1] @ self.rows.T)            # (order + 1, k)
+
+    def __call__(self, t):
+        """(k, len(t)) functionals at times t (deviation part)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.empty((self.rows.shape[0], t.size))
+        ends = np.asarray(self.t_new)
+        idx = np.clip(np.searchsorted(ends, t, side="left"), 0, len(ends) - 1)
+        for j, (tj, i) in enumerate(zip(t, idx)):
+            o, h = self.order[i], self.h[i]
+            x = (tj - (self.t_new[i] - h * np.arange(o))) / (h * (1 + np.arange(o)))
+            out[:, j] = self.D[i][0] + self.D[i][1:].T @ np.cumprod(x)
+        return out
+
+
+class Trajectory:
+    """The integrated solution in O(unknowns) memory: the step times ``t``, the ``trace``
+    of a few linear functionals at every step (dense, any t), the full state at the
+    ``kept`` times, and up to :data:`CHECKPOINTS` solver snapshots from which ``states(t)``
+    re-integrates, bit for bit, to any other t (the same steps, factors and arithmetic).
+    ``monitor`` holds the per-step values of an optional callable (e.g. the constraint)."""
+
+    def __init__(self, solver_cls, args, kwargs, y_inf, perm, rows, keep, monitor, name):
+        self._cls, self._args, self._kwargs = solver_cls, args, kwargs
+        self._y_inf, self._perm, self._inv = y_inf, perm, np.argsort(perm)
         self.p_inf = y_inf[:-1]
-        self._res, self._y_inf, self._inv = res, y_inf, np.argsort(perm)
-        self.y = (res.y[self._inv] + y_inf[:, None])[:-1]
-        self.nfev, self.njev, self.nlu = int(res.nfev), int(res.njev), int(res.nlu)
-        self.message = res.message
+        self.name = name
+        self._trace = _Trace(np.zeros((0, y_inf.size)) if rows is None else
+                             np.asarray(rows, dtype=float)[:, perm])
+        self._trace_offset = None if rows is None else np.asarray(rows, dtype=float) @ y_inf
+        self.keep = np.unique(np.asarray(keep, dtype=float)) if keep is not None else np.zeros(0)
+        self.kept = {}
+        self.checkpoints = []
+        self._stride = 1
+        self.monitor = []
+        self._watch = monitor
+        self.nfev = self.njev = self.nlu = 0
+        self.message = ""
+
+    # ---- the one pass ------------------------------------------------------------
+    def run(self):
+        solver = self._cls(*self._args, **self._kwargs)
+        ts = [solver.t]
+        self._snapshot(solver, 0)
+        self._keep_between(solver, None, ts[0])
+        if self._watch is not None:
+            self.monitor.append(self._watch(solver.t, self._full(solver.y)[:-1]))
+        steps = 0
+        while solver.status == "running":
+            message = solver.step()
+            if solver.status == "failed":
+                raise ConvergenceError(f"{self.name}: BDF failed: {message}")
+            steps += 1
+            ts.append(solver.t)
+            self._trace.add(solver)
+            self._keep_between(solver, solver.t_old, solver.t)
+            if self._watch is not None:
+                self.monitor.append(self._watch(solver.t, self._full(solver.y)[:-1]))
+            if steps % self._stride == 0:
+                self._snapshot(solver, steps)
+        self.t = np.asarray(ts)
+        self.nfev, self.njev, self.nlu = int(solver.nfev), int(solver.njev), int(solver.nlu)
+        self.message = "The solver successfully reached the end of the integration interval."
+        return self
+
+    def _snapshot(self, solver, steps):
+        if len(self.checkpoints) >= CHECKPOINTS:
+            self.checkpoints = self.checkpoints[::2]      # thin out: every other one, double the stride
+            self._stride *= 2
+        if steps % self._stride == 0:
+            snap = copy.copy(solver)
+            snap.D = solver.D.copy()
+            self.checkpoints.append((solver.t, snap))
+
+    def _full(self, z):
+        return z[self._inv] + self._y_inf
+
+    def _keep_between(self, solver, t_old, t_new):
+        k = self.keep
+        sel = (k == t_new) if t_old is None else (k > t_old) & (k <= t_new)
+        if not np.any(sel):
+            return
+        if t_old is None:
+            self.kept[float(t_new)] = self._full(solver.y)
+            return
+        dense = solver.dense_output()
+        for tk in k[sel]:
+            self.kept[float(tk)] = self._full(dense(tk))
+
+    # ---- answers -----------------------------------------------------------------
+    def trace(self, t):
+        """The functionals (rows given to :func:`integrate`) at times t, shape (k, len(t))."""
+        return self._trace(t) + self._trace_offset[:, None]
 
     def states(self, t):
-        """The full states y = (p, c) at times t, shape (m, len(t))."""
-        return self._res.sol(np.atleast_1d(t))[self._inv] + self._y_inf[:, None]
+        """The full states y = (p, c) at times t, shape (m, len(t)): kept times directly,
+        any other by re-integration from the last checkpoint before it."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.empty((self._y_inf.size, t.size))
+        todo = []
+        for j, tj in enumerate(t):
+            if float(tj) in self.kept:
+                out[:, j] = self.kept[float(tj)]
+            else:
+                todo.append(j)
+        if todo:
+            if t[todo].max() > self.t[-1] or t[todo].min() < self.t[0]:
+                raise ValueError(f"{self.name}: times outside the integrated interval [{self.t[0]:g}, {self.t[-1]:g}]")
+            cps = np.array([c[0] for c in self.checkpoints])
+            solver = dense = None
+            for j in sorted(todo, key=lambda j: t[j]):
+                tj = t[j]
+                i = max(int(np.searchsorted(cps, tj, side="left")) - 1, 0)
+                if solver is None or cps[i] > solver.t:          # (re)start from the last checkpoint before tj
+                    snap = self.checkpoints[i][1]
+                    solver, dense = copy.copy(snap), None
+                    solver.D = snap.D.copy()
+                    if tj == solver.t:
+                        out[:, j] = self._full(solver.y)
+                        continue
+                while solver.t < tj:
+                    solver.step()
+                    dense = None
+                    if solver.status == "failed":                 # pragma: no cover - the same steps succeeded once
+                        raise ConvergenceError(f"{self.name}: re-integration failed")
+                if dense is None:
+                    dense = solver.dense_output()
+                out[:, j] = self._full(dense(tj))
+        return out
 
     def sol(self, t):
         """p at t: shape (n_p,) for a scalar t, (n_p, len(t)) otherwise."""
         Y = self.states(t)[:-1]
         return Y if np.ndim(t) else Y[:, 0]
+
+
+#: solver snapshots kept for re-integration (each O(unknowns))
+CHECKPOINTS = 16
 
 
 def prepare(form: MassForm):
@@ -202,10 +336,13 @@ def banded_lu(A):
     return splu(sp.csc_matrix(A), permc_spec="NATURAL", diag_pivot_thresh=0.1)
 
 
-def integrate(form: MassForm, p0, p_inf, t_end, rtol, atol, source=None, name="method of lines") -> Trajectory:
+def integrate(form: MassForm, p0, p_inf, t_end, rtol, atol, source=None, name="method of lines",
+              rows=None, keep=None, monitor=None) -> Trajectory:
     """Integrate 𝓜 ẏ = K y + b (+ s(t) = ``source(t)``) from y = state(p0) on [0, t_end]
-    (p_inf: the steady pressure unknowns, A p∞ + f = 0); raises ConvergenceError on failure."""
-    from scipy.integrate import solve_ivp
+    (p_inf: the steady pressure unknowns, A p∞ + f = 0); raises ConvergenceError on failure.
+    ``rows`` (k, m): linear functionals of y traced densely at every step; ``keep``: times
+    whose full state is stored; ``monitor(t, p)``: evaluated on every accepted step.
+    Memory is O(unknowns) whatever the number of steps (:class:`Trajectory`)."""
     for what, M in (("mass matrix", form.mass), ("stiffness", form.K)):
         if not np.all(np.isfinite(M.data)):
             raise ConvergenceError(f"{name}: the {what} has non-finite entries (parameters overflow)")
@@ -229,13 +366,10 @@ def integrate(form: MassForm, p0, p_inf, t_end, rtol, atol, source=None, name="m
         rhs = lambda t, z: lu.solve(Kz(z))
     else:
         rhs = lambda t, z: lu.solve(Kz(z) + rs * source(t)[perm])
+    z0 = (form.state(np.asarray(p0, dtype=float)) - y_inf)[perm]
+    traj = Trajectory(mass_bdf(), (rhs, 0.0, z0, float(t_end)),
+                      dict(mass=mass, jac=K, rtol=rtol, atol=atol), y_inf, perm, rows, keep, monitor, name)
     try:
-        res = solve_ivp(rhs, (0.0, float(t_end)), (form.state(np.asarray(p0, dtype=float)) - y_inf)[perm],
-                        method=mass_bdf(), mass=mass, jac=K, rtol=rtol, atol=atol, dense_output=True)
+        return traj.run()
     except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
-        if isinstance(exc, ConvergenceError):
-            raise
         raise ConvergenceError(f"{name}: BDF failed ({type(exc).__name__}: {exc})") from None
-    if not res.success:
-        raise ConvergenceError(f"{name}: BDF failed: {res.message}")
-    return Trajectory(res, y_inf, perm)

@@ -9,8 +9,10 @@ step has stagnated at rounding level, where no iteration can reduce it; or a res
 in the subnormal range, e.g. Ȳ = 5e-324). A backward error at rounding level (≤ 100 eps)
 is accepted with any step ≤ 1e-6: in an ill-conditioned system (Γ̄ = 0, Lp̄ = 1e-6) the
 step is then rounding amplified by the condition number, which no iteration reduces.
-Anything else
-raises :class:`ConvergenceError`; nothing is returned quietly.
+After a full step the test is first tried on the simplified correction at the new iterate
+(computed anyway by the monotonicity test, with the same factors): when it passes, no new
+Jacobian is formed (a warm start that converges in one step costs one factorisation).
+Anything else raises :class:`ConvergenceError`; nothing is returned quietly.
 """
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ import scipy.sparse.linalg as spla
 from .errors import ConvergenceError
 
 __all__ = ["newton", "NewtonResult", "ConvergenceError", "complex_step_jacobian", "ColouredJacobian", "continuation",
-           "solve_nonlinear"]
+           "solve_nonlinear", "Banded"]
 
 
 @dataclass
@@ -46,26 +48,39 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
     load = float(np.max(np.abs(F0))) if F0.size else 0.0
     Fx = F(x)
     history = []
+    eps = np.finfo(float).eps
+
+    def converged(x, Fx, dx, norm_A):
+        """The test on a full step dx at x (and its record)."""
+        ndx = float(np.max(np.abs(dx)))
+        nx = float(np.max(np.abs(x))) if x.size else 0.0
+        scale = norm_A * nx + load
+        berr = float(np.max(np.abs(Fx))) / scale if scale > 0 else float(np.max(np.abs(Fx)))
+        step = ndx / (1.0 + nx)
+        history.append((berr, step))
+        # converged; or stagnated at rounding (a full step changes nothing) with a small residual
+        underflow = float(np.max(np.abs(Fx))) <= 1e3 * np.finfo(float).tiny      # loads below normal range
+        at_rounding = berr <= 1e2 * eps and step <= 1e-6     # residual exact to rounding; the step is
+        return at_rounding or (step <= xtol and (berr <= ftol or underflow or   # then conditioning noise
+                                                 (step <= 1e3 * eps and berr <= 1e3 * ftol)))
+
+    dbar = None
     for it in range(1, maxiter + 1):
         if not np.all(np.isfinite(Fx)):
             raise ConvergenceError(f"Newton: residual is not finite at iteration {it}")
+        if dbar is not None and converged(x, Fx, dbar, norm_A):
+            # the simplified correction at the accepted iterate (same factors) already meets the
+            # test: the Jacobian there would change the step by O(|dx|²), far below xtol
+            return NewtonResult(x + dbar, it - 1, history[-1][0], history[-1][1], history)
         A = jac(x)
         lu = _factor(A, it)
+        norm_A = A.norm_inf() if isinstance(A, Banded) else float(np.max(abs(A).sum(axis=1)))
         dx = -lu.solve(Fx)
         ndx = float(np.max(np.abs(dx)))
         if not np.isfinite(ndx):
             raise ConvergenceError(f"Newton: non-finite step at iteration {it}")
-        scale = float(np.max(abs(A).sum(axis=1))) * float(np.max(np.abs(x)) if x.size else 0.0) + load
-        berr = float(np.max(np.abs(Fx))) / scale if scale > 0 else float(np.max(np.abs(Fx)))
-        step = ndx / (1.0 + float(np.max(np.abs(x))))
-        history.append((berr, step))
-        # converged; or stagnated at rounding (a full step changes nothing) with a small residual
-        eps = np.finfo(float).eps
-        underflow = float(np.max(np.abs(Fx))) <= 1e3 * np.finfo(float).tiny      # loads below normal range
-        at_rounding = berr <= 1e2 * eps and step <= 1e-6     # residual exact to rounding; the step is
-        if at_rounding or (step <= xtol and (berr <= ftol or underflow or       # then conditioning noise
-                                             (step <= 1e3 * eps and berr <= 1e3 * ftol))):
-            return NewtonResult(x + dx, it, berr, step, history)
+        if converged(x, Fx, dx, norm_A):
+            return NewtonResult(x + dx, it, history[-1][0], history[-1][1], history)
         lam = 1.0
         while True:
             xn = x + lam * dx
@@ -79,10 +94,58 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
             if lam < lam_min:
                 raise ConvergenceError(
                     f"Newton: damping failed at iteration {it} (step factor < {lam_min:g}); "
-                    f"last backward error {berr:.3e}, step {step:.3e}")
+                    f"last backward error {history[-1][0]:.3e}, step {history[-1][1]:.3e}")
+        if lam < 1.0:
+            dbar = None
         x, Fx = xn, Fn
     raise ConvergenceError(f"Newton: no convergence in {maxiter} iterations; "
                            f"last backward error {history[-1][0]:.3e}, step {history[-1][1]:.3e}")
+
+
+class Banded:
+    """A square banded matrix in LAPACK band storage: ``ab[u + i − j, j] = A[i, j]`` for
+    −l ≤ j − i ≤ u (``ab`` has l + u + 1 rows). Newton factorises it with LAPACK's gbtrf
+    (partial pivoting) instead of a general sparse LU."""
+
+    def __init__(self, ab, l, u):
+        self.ab, self.l, self.u = ab, l, u
+        self.shape = (ab.shape[1], ab.shape[1])
+
+    def _diagonals(self):
+        """(band row k, column slice, row slice) of every stored diagonal: ab[k, j] = A[j − (u − k), j]."""
+        n = self.shape[0]
+        for k in range(self.ab.shape[0]):
+            d = self.u - k
+            j0, j1 = max(0, d), min(n, n + d)
+            yield k, slice(j0, j1), slice(j0 - d, j1 - d)
+
+    def norm_inf(self) -> float:
+        """max_i Σ_j |A_ij|."""
+        rows = np.zeros(self.shape[0])
+        for k, j, i in self._diagonals():
+            rows[i] += np.abs(self.ab[k, j])
+        return float(rows.max()) if rows.size else 0.0
+
+    def toarray(self):
+        A = np.zeros(self.shape)
+        for k, j, i in self._diagonals():
+            A[np.arange(i.start, i.stop), np.arange(j.start, j.stop)] = self.ab[k, j]
+        return A
+
+
+class _BandedLU:
+    def __init__(self, B: Banded):
+        from scipy.linalg import lapack
+        ab = np.zeros((2 * B.l + B.u + 1, B.shape[0]))
+        ab[B.l:] = B.ab
+        self._lu, self._piv, info = lapack.dgbtrf(ab, B.l, B.u, overwrite_ab=True)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"banded LU: {'singular' if info > 0 else 'bad argument'} (info {info})")
+        self._trs, self._l, self._u = lapack.dgbtrs, B.l, B.u
+
+    def solve(self, b):
+        x, info = self._trs(self._lu, self._l, self._u, b, self._piv)
+        return x
 
 
 class _Dense:
@@ -98,10 +161,12 @@ class _Dense:
 
 
 def _factor(A, it):
-    """LU factors: sparse SuperLU, or LAPACK for a dense ndarray (spectral)."""
+    """LU factors: sparse SuperLU, LAPACK for a dense ndarray (spectral) or a :class:`Banded` matrix (fd)."""
     try:
         if isinstance(A, np.ndarray):
             return _Dense(A)
+        if isinstance(A, Banded):
+            return _BandedLU(A)
         return spla.splu(sp.csc_matrix(A))
     except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
         raise ConvergenceError(f"Newton: singular Jacobian at iteration {it} ({exc})") from None

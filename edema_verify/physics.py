@@ -146,14 +146,15 @@ def derived(R, u, du, p, lam, mu, kinematics):
             "compressive_stress_r": p - srr, "compressive_stress_t": p - stt}
 
 
-def periphery_maxima(fields_at, R_lo: float, R_hi: float = 1.0, samples: int = 801, zooms: int = 7,
+def periphery_maxima(fields_at, R_lo: float, R_hi: float = 1.0, samples: int = 801, zooms: int = 4,
                      points: int = 41) -> dict:
     """Fig 4 maxima over the periphery R_lo < R ≤ R_hi (the value at R_lo is the limit from the right).
 
     ``fields_at(R)`` returns the :func:`derived` dict. Each maximum is located on a
     sample grid and, when interior, polished by ``zooms`` rounds of a finer grid
     around the best point (all four maxima share one evaluation per round): the
-    bracket shrinks ×20 per round, so the located maximum is exact to rounding.
+    bracket shrinks ×20 per round, to 1.6e-8 (R_hi − R_lo) after four, so the located
+    maximum is exact to |f″| · 3e-17 (R_hi − R_lo)².
     """
     keys = (("compressive_stress_r", "max_compressive_stress_r"), ("compressive_stress_t", "max_compressive_stress_t"),
             ("stretch_r", "max_stretch_r"), ("stretch_t", "max_stretch_t"))

@@ -20,41 +20,43 @@ def layer_index(scene, R):
 
 class LayerSpline:
     """C² cubic spline of nodal values on each layer (no smoothing across an Lp jump,
-    where p″ jumps); returns values and first derivatives."""
+    where p″ jumps); returns values and first derivatives. One spline per layer carries
+    every field (values stacked), so each evaluation is one piecewise-polynomial call."""
 
     def __init__(self, scene, R, values: dict):
         from scipy.interpolate import CubicSpline, make_interp_spline
         self.scene = scene
+        self.keys = list(values)
+        V = np.stack([np.asarray(values[k], dtype=float) for k in self.keys], axis=-1)
         bounds = scene.bounds
         self.pieces = []
         for i in range(scene.n_layers):
             sel = (R >= bounds[i] - 1e-15) & (R <= bounds[i + 1] + 1e-15)
             Ri = R[sel]
             order = np.argsort(Ri)
-            Ri = Ri[order]
+            Ri, Vi = Ri[order], V[sel][order]
             if Ri.size >= 4:
-                sp = {k: CubicSpline(Ri, np.asarray(v)[sel][order]) for k, v in values.items()}
+                sp = CubicSpline(Ri, Vi)
             else:
-                sp = {k: make_interp_spline(Ri, np.asarray(v)[sel][order], k=min(Ri.size - 1, 3))
-                      for k, v in values.items()}
-            self.pieces.append(sp)
+                sp = make_interp_spline(Ri, Vi, k=min(Ri.size - 1, 3))
+            self.pieces.append((sp, sp.derivative()))
 
     def __call__(self, R):
         R = np.asarray(R, dtype=float)
         flat = R.ravel()
         idx = layer_index(self.scene, flat)
-        keys = list(self.pieces[0])
+        nk = len(self.keys)
+        val, der = np.empty((flat.size, nk)), np.empty((flat.size, nk))
+        for i, (sp, dsp) in enumerate(self.pieces):
+            sel = idx == i if len(self.pieces) > 1 else slice(None)
+            x = flat[sel]
+            if x.size:
+                val[sel], der[sel] = sp(x), dsp(x)
         out = {}
-        for k in keys:
-            out[k] = np.empty_like(flat)
-            out["d" + k] = np.empty_like(flat)
-        for i, sp in enumerate(self.pieces):
-            sel = idx == i
-            if np.any(sel):
-                for k in keys:
-                    out[k][sel] = sp[k](flat[sel])
-                    out["d" + k][sel] = sp[k](flat[sel], 1)
-        return {k: v.reshape(R.shape) for k, v in out.items()}
+        for j, k in enumerate(self.keys):
+            out[k] = val[:, j].reshape(R.shape)
+            out["d" + k] = der[:, j].reshape(R.shape)
+        return out
 
 
 @dataclass
@@ -161,9 +163,12 @@ class Solution:
         return {"inflow": inflow, "outflow": outflow, "mismatch": abs(inflow - outflow) / scale}
 
     def periphery(self) -> dict:
-        """Fig 4 maxima over the periphery R_damage < R ≤ 1 (whole domain without damage)."""
-        lo = self.scene.edges[0] if self.scene.edges else 0.0
-        return physics.periphery_maxima(self.fields, lo, 1.0)
+        """Fig 4 maxima over the periphery R_damage < R ≤ 1 (whole domain without damage);
+        computed once per answer (its interpolant never changes)."""
+        if "_periphery" not in self.__dict__:
+            lo = self.scene.edges[0] if self.scene.edges else 0.0
+            self._periphery = physics.periphery_maxima(self.fields, lo, 1.0)
+        return dict(self._periphery)
 
 
 def extrapolated(fine: Solution, coarse: Solution, order: float, **changes) -> Solution:
@@ -192,7 +197,8 @@ class DynamicSolution:
     ``system`` is the backend's semi-discrete system: it owns the state layout and
     provides ``r`` (its nodes), ``fields_at(P, R)`` (u, du, p, dp, e at R for
     states P of shape (nt, n_states)) and ``steady()``; ``ode`` is the integrator's
-    result with dense output. ``eval(R, t)`` and ``fields(R, t)`` return arrays
+    :class:`~edema_verify.mol.Trajectory` (O(unknowns) memory: the centre traced at every
+    step, states kept at the default and requested times, any other re-integrated). ``eval(R, t)`` and ``fields(R, t)`` return arrays
     of shape (len(t), len(R)). ``steps`` counts BDF steps, ``constraint_drift`` is the
     largest violation of the hidden constraint over the accepted steps."""
     scene: object
@@ -234,6 +240,13 @@ class DynamicSolution:
         """Output times when none are asked for: 0, t_end/10, …, t_end."""
         return np.linspace(0.0, self.scene.t_end, 11)
 
+    @staticmethod
+    def keep_times(scene, times=None):
+        """The times whose states a method-of-lines solve stores: the default output times
+        and ``times`` (any other t is re-integrated from a checkpoint)."""
+        t = np.linspace(0.0, scene.t_end, 11)
+        return t if times is None else np.union1d(t, np.asarray(times, dtype=float))
+
     def states(self, t):
         """The integrator's pressure unknowns at times t, shape (len(t), n_states)."""
         return np.atleast_2d(self.ode.sol(np.atleast_1d(np.asarray(t, dtype=float)))).T
@@ -251,9 +264,10 @@ class DynamicSolution:
         return physics.derived(R[None, :], ev["u"], ev["du"], ev["p"], s.lam, s.mu, "small")
 
     def centre(self, t):
-        """(p(0, t), e(0, t))."""
-        ev = self.eval(np.array([0.0]), t)
-        return ev["p"][:, 0], ev["e"][:, 0]
+        """(p(0, t), e(0, t)), from the integrator's dense trace of the centre (any t, no
+        re-integration)."""
+        tr = self.ode.trace(np.atleast_1d(np.asarray(t, dtype=float)))
+        return tr[0], tr[1]
 
     def t_ss(self):
         """First t with |p(0,t) − p∞(0)| = p∞(0)/e, by Brent's method on the dense output;

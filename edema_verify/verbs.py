@@ -194,13 +194,14 @@ def _stress(args):
 
 def _backends(args):
     from .api import BUILTIN, backend_names, get_backend
+    from .backends.base import served
     from .jsonio import jsonable
     rows = []
     for name in backend_names():
         be = get_backend(name)
         rows.append({"name": name, "class": f"{type(be).__module__}:{type(be).__name__}",
                      "source": "built-in" if name in BUILTIN else "plug-in (entry point)",
-                     "serves": sorted(f"{r} {k}" for k, r in be.serves), "convergence": be.convergence,
+                     "serves": sorted(f"{r} {k}" + ("" if g == "radial" else f" {g}") for k, r, g in served(be.serves)), "convergence": be.convergence,
                      "orders": be.orders, "dynamic_orders": be.dynamic_orders or None,
                      "options": sorted(be.options)})
     if args.json:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from edema_verify.exact import ExactSmallStrain
-from edema_verify.scene import Scene
+from edema_verify.scene import Scene, named_scene
 
 
 def closed_form_constant(Lp, G, Y, r):
@@ -96,3 +96,21 @@ def test_small_lp_keeps_its_digits_and_states_its_rounding(Lp, G):
     assert err <= unc["p"] and err < 0.01 * eps / Lp and unc["p"] < 0.05 * eps / Lp, (err, unc["p"])
     assert max(unc.values()) < eps / Lp                 # every quantity, derived ones too
     assert exact_solution(sc).eval(r)["p"][0] == pytest.approx(ref[0], rel=1e-12)
+
+
+@pytest.mark.parametrize("gamma", [0.1, 1.0, math.inf])
+def test_finite_strain_pressure_is_the_linear_problem_on_the_deformed_ball(gamma):
+    """The outer boundary does not move, so the current domain is the unit ball again and the
+    Eulerian pressure problem is linear: p_finite(R) is the closed form with the interface at
+    its deformed radius f(R_d), evaluated at r = f(R) (docs/model-lesions.md)."""
+    from edema_verify.api import solve
+    sc = named_scene("fig3", gamma=gamma, Y=2.0)
+    fin = solve(sc, "spectral", tol=1e-11)
+    Rd = sc.edges[0]
+    f_d = Rd + float(fin.eval(np.array([Rd]))["u"][0])
+    assert f_d > Rd                                  # the swollen core pushes its boundary out
+    lin = ExactSmallStrain(sc.replace(kinematics="small", edges=(f_d,)))
+    R = np.linspace(0.0, 1.0, 801)
+    e = fin.eval(R)
+    p_lin = lin.eval(R + e["u"])["p"]
+    assert np.max(np.abs(e["p"] - p_lin)) <= 1e-9 * np.max(np.abs(e["p"]))

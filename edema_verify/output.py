@@ -1,6 +1,11 @@
 """Atomic output directories: a verb writes into a hidden temporary sibling that
 replaces ``out`` only when everything is written; on any failure it is removed,
-so nothing half-written is left on disk."""
+so nothing half-written is left on disk.
+
+``out`` may be a new path, an empty directory, or an earlier output of this suite
+(recognised by its :data:`MARKER` file); anything else — the current directory, a
+source tree, a file — is refused with a ValidationError before any work is done, and
+never deleted."""
 from __future__ import annotations
 
 import contextlib
@@ -8,17 +13,42 @@ import os
 import shutil
 import tempfile
 
-__all__ = ["atomic_directory"]
+from .errors import ValidationError
+
+__all__ = ["atomic_directory", "MARKER", "check_replaceable"]
+
+#: the file that marks a directory as this suite's output (and so replaceable)
+MARKER = ".edema-verify-output"
+
+
+def check_replaceable(out) -> str:
+    """The absolute path of ``out`` if an output may be written there, else ValidationError."""
+    if not isinstance(out, (str, os.PathLike)) or not str(out).strip():
+        raise ValidationError(f"--out must name a directory, got {out!r}")
+    path = os.path.abspath(out)
+    if os.path.lexists(path):
+        if not os.path.isdir(path) or os.path.islink(path):
+            raise ValidationError(f"--out {out!r} exists and is not a directory")
+        if os.listdir(path) and not os.path.isfile(os.path.join(path, MARKER)):
+            raise ValidationError(f"--out {out!r} is a non-empty directory that is not an edema-verify output "
+                                  "(it would be replaced): name a new or empty directory")
+    cwd = os.path.abspath(os.getcwd())
+    if os.path.commonpath([path, cwd]) == path:
+        raise ValidationError(f"--out {out!r} is the current directory or one of its parents")
+    return path
 
 
 @contextlib.contextmanager
 def atomic_directory(out, prefix=".edema-"):
-    out = os.path.abspath(out)
+    out = check_replaceable(out)
     parent = os.path.dirname(out) or "."
     os.makedirs(parent, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix=prefix, dir=parent)
     try:
         yield tmp
+        with open(os.path.join(tmp, MARKER), "w") as fh:
+            fh.write("written by edema-verify; this directory is replaced when the same --out is used again\n")
+        out = check_replaceable(out)          # again: it may have changed while the work ran
         if os.path.exists(out):
             shutil.rmtree(out)
         os.replace(tmp, out)

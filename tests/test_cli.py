@@ -122,3 +122,20 @@ def test_pipe_into_head_ends_quietly():
     p = subprocess.run(f"{sys.executable} -m edema_verify.cli solve --scene fig3 --backend fd --n 2000 | head -c 10",
                        shell=True, capture_output=True, text=True)
     assert "Traceback" not in p.stderr and "BrokenPipe" not in p.stderr, p.stderr
+
+
+def test_out_never_replaces_a_directory_it_did_not_write(tmp_path, monkeypatch, capsys):
+    """--out naming the current directory, a parent, a non-empty foreign directory or a file is
+    refused with exit 2 before any work, and nothing is deleted; an earlier output is replaced."""
+    import os
+    keep = tmp_path / "src"
+    keep.mkdir()
+    (keep / "precious.py").write_text("x = 1\n")
+    monkeypatch.chdir(keep)
+    for out in ("", ".", "..", str(keep), str(keep / "precious.py")):
+        assert main(["convergence", "--backend", "fd", "--case", "small-smooth", "--out", out]) == 2
+        assert (keep / "precious.py").read_text() == "x = 1\n"
+    out = tmp_path / "conv"
+    assert main(["convergence", "--backend", "fd", "--case", "small-smooth", "--out", str(out)]) == 0
+    assert main(["convergence", "--backend", "fd", "--case", "small-smooth", "--out", str(out)]) == 0
+    assert sorted(os.listdir(keep)) == ["precious.py"]

@@ -44,6 +44,9 @@ It may
    ``dynamic_settings``         spatial resolutions of its dynamic work-precision curve
    ``expected_failures``        ``{check name: reason}`` for the conformance kit
    ``dynamic_keeps_times``      ``_solve`` takes ``times`` (output times to store) for dynamic scenes
+   ``forcing``                  ``True``: applies ``scene.forcing``; ``False``: declines it (below)
+   ``adaptive``                 ``True``: solves to a tolerance only, no ``_solve`` (below)
+   ``default_tol``              the tol of ``solve()`` with neither n nor tol (adaptive backends)
    ===========================  ==============================================================
 
 One rule for options: :meth:`Backend.solve` accepts ``n`` or ``tol`` (not both) and
@@ -52,7 +55,71 @@ the keywords ``level`` and ``guess`` (fixed resolution), ``times`` (dynamic
 anything else is a :class:`~edema_verify.errors.ValidationError` naming the
 option and the ones it takes. Per-call state lives in the call, never on the
 instance: the registry caches one instance per backend and sweeps share it
-across threads.
+across threads. The suite passes a keyword only where it is stated here, and a
+declared one only to a backend whose ``options`` contains exactly that name:
+
+   ===============  ====================================================================
+   ``level``        fixed n: the refinement level (convergence studies, ``--tol`` ladders)
+   ``guess``        fixed n: the previous (coarser) Solution of a study, to start from
+   ``times``        ``--tol`` of a dynamic scene: the times the estimate must cover
+   ``rtol``         dynamic ``_solve``: the time integrator's relative tolerance (the
+                    default ``_solve_tol`` and the dynamic convergence studies pass it,
+                    so a dynamic backend must take it)
+   ``time_budget``  ``--tol``, if declared: seconds before the solve gives up with a
+                    ConvergenceError (the stiff sweep passes 5 s per case)
+   ``start``        ``--tol``, if declared: a nearby Solution to start from (the map
+                    passes the neighbouring point's answer)
+   ===============  ====================================================================
+
+**Verified at fixed resolution.** ``_solve(scene, n, level)`` returns the discrete
+solution on a mesh fixed by ``(n, level)`` alone (never adapted to the answer; level
+ℓ + 1 nested in ℓ), with the nonlinear solve converged to rounding, which the
+backend checks itself (e.g. Newton's backward error ≤ 1e-10 and a small last step;
+solve_bvp's ``status`` is not enough: check the collocation defect). Otherwise it
+raises ConvergenceError. The convergence checks fit observed orders to these
+answers: an adapted mesh or a loose Newton shows as a wrong order or as "too few
+asymptotic refinements".
+
+**Manufactured forcing** (what the convergence checks solve). A scene may carry
+``scene.forcing`` (:class:`~edema_verify.scene.Forcing`; ``scene.forced`` says whether it
+does; ``scene.terms`` is the forcing or the zero forcing, so residuals need no branch).
+A backend with ``forcing = True`` (the default) adds it where the residual convention
+of :mod:`edema_verify.scene` puts it (m̂, Ĵ, ĉ from ``physics.fluid_coefficients``,
+all 1 in small strain)::
+
+    mass      (R² m̂ p′)′ + R² Ĵ Lp (Y − p) + R² q(R, Lp, t) = R² Ĵ ∂t e   (steady: 0)
+    momentum  (R² S_RR)′ − 2R S_ΘΘ − R² ĉ p′ + R² b(R, t) = 0
+    R = 1     u = u_outer,  −p′/f′ = Γ (p − p_outer)   (Γ = ∞: p = p_outer)
+
+with ``t = scene.terms``: ``q = t.q(R, Lp, t)`` (Lp the layer's value: at an interface
+evaluate q on each side, it may jump with Lp), ``b = t.b(R, t)``, ``t.u_outer``,
+``t.p_outer``; dynamic scenes also carry ``t.q_rate`` (∂t q) and ``t.p_initial``
+(p(R, 0), None: the consistent uniform state). For instance, small-strain steady
+finite volumes on nodes R_i with control volumes V_i (by side of an interface)::
+
+    t = scene.terms
+    rhs_i = Y * Lp_i * V_i + t.q(R_i, Lp_i) * V_i          # + flux differences = A p
+    robin:  A[N, N] += Γ;  rhs_N += Γ * t.p_outer          # Γ = ∞: p_N = t.p_outer
+    M e(R) = p(R) − ∫₀^R t.b + c,  c from u(1) = t.u_outer  # e = (R² u)′ / R²
+
+A backend that ignores the forcing is caught (``manufactured_convergence``: "ignores
+scene.forcing"). One that cannot apply it declares ``forcing = False``: it is then
+never given a forced scene (:meth:`Backend.check` raises Unsupported), and the
+convergence checks measure its declared orders against unforced truths instead, on
+one layer (Lp̄ = 1, Γ̄ = 1): the small-strain closed form, spectral at N = 64 in finite
+strain, and for dynamics (fig5) the self-convergence of p between levels, its finest
+level held to the Laplace-space p(R, t). The manufactured cases remain the stronger
+test (they exercise an Lp jump, u_outer, p_outer and a body force); declining them is
+for a solver that cannot take a source term at all.
+
+**Adaptive only** (``adaptive = True``). A backend that runs only to a tolerance (as
+most solve_bvp scripts do) implements ``_solve_tol`` and no ``_solve``: ``solve(n=…)``
+is refused with a ValidationError, ``solve()`` uses ``default_tol``, and the kit's
+convergence checks sweep tol (1e-4, 1e-6, 1e-8; ``--full``: every decade) over the same truths
+(manufactured, or the unforced ones with ``forcing = False``), requiring in every reported quantity a true
+error within the backend's own estimate, an estimate within tol, and an error that
+decreases with tol (slope of log error over log tol ≥ 0.5 above rounding); the exact
+and property checks hold its estimates to the truth as for any backend.
 
 A minimal complete plug-in (solves the small-strain steady problem by
 evaluating the closed form: a "backend" that is exact by construction)::
@@ -140,6 +207,9 @@ class Backend:
     dynamic_settings: list = []
     expected_failures: dict = {}
     dynamic_keeps_times = False
+    forcing = True
+    adaptive = False
+    default_tol = 1e-6
 
     certify_order = None
     dynamic_certify_order = None
@@ -158,7 +228,10 @@ class Backend:
         return float(self.orders.get("max", self.orders.get("L2", 2.0)))
 
     def check(self, scene):
-        """Raise :class:`Unsupported` unless (kinematics, regime, geometry) is served."""
+        """Raise :class:`Unsupported` unless (kinematics, regime, geometry) is served (and, for
+        a backend with ``forcing = False``, the scene carries no manufactured forcing)."""
+        if not self.forcing and getattr(scene, "forcing", None) is not None:
+            raise Unsupported(f"backend {self.name!r} does not apply manufactured forcing (forcing = False)")
         geo = geometry_of(scene)
         entries = served(self.serves)
         if (scene.kinematics, scene.regime, geo) not in entries:
@@ -182,8 +255,10 @@ class Backend:
         scene : Scene
         n : int, optional
             Base resolution (default ``default_n``/``dynamic_n``); ``level=ℓ`` refines 2^ℓ times.
+            Refused by an adaptive backend.
         tol : float, optional
-            Target relative accuracy of every reported quantity (not with ``n``).
+            Target relative accuracy of every reported quantity (not with ``n``; an adaptive
+            backend's default is ``default_tol``).
         **options
             ``level``, ``guess`` (fixed n), ``times`` (dynamic tol) and the declared ``options``.
 
@@ -210,6 +285,10 @@ class Backend:
         self.check(scene)
         if n is not None and tol is not None:
             raise ValidationError("give n or tol, not both")
+        if self.adaptive:
+            if n is not None:
+                raise ValidationError(f"backend {self.name!r} is adaptive only: give tol, not n")
+            tol = self.default_tol if tol is None else tol
         self._check_options(options, fixed=tol is None)
         if tol is not None:
             if not (isinstance(tol, (int, float, np.floating)) and tol > 0 and math.isfinite(tol)):

@@ -1,8 +1,9 @@
 """``edema-verify``: a thin argparse layer over the API (shared/INTERFACE.md).
 
-Exit codes: 0 solved; 2 bad input or a scene the backend cannot serve; 3 the
-solver did not converge (or a numerical library failed under it); 1 a verb's
-own verdict (``stress``: a silent wrong answer; ``check``: a failing field).
+Exit codes: 0 solved; 2 bad input (a path that cannot be read or written included) or a
+scene the backend cannot serve; 3 the solver did not converge (or a numerical library
+failed under it); 1 a verb's own verdict (``stress``: a silent wrong answer; ``check``: a
+failing field).
 Errors are one line on stderr, never a traceback (``EDEMA_DEBUG=1`` shows it).
 Output piped into a program that stops reading (``| head``) ends quietly.
 """
@@ -71,6 +72,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         _err("edema-verify: interrupted")
         return 130
+    except OSError as exc:                   # a path given cannot be read or written (--out a file, ...)
+        if os.environ.get("EDEMA_DEBUG"):
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        _err(f"edema-verify: error: {where}{exc.strerror or _one_line(exc)}")
+        return 2
     except _NUMERICAL as exc:
         if os.environ.get("EDEMA_DEBUG"):
             raise
@@ -83,7 +90,10 @@ def _one_line(exc):
 
 
 def _err(msg):
-    print(" ".join(msg.split("\n")), file=sys.stderr)
+    """One line on stderr: line breaks become spaces, other control characters (a user's
+    argument may carry any) are escaped."""
+    text = " ".join(str(msg).splitlines())
+    print("".join(c if c.isprintable() else repr(c)[1:-1] for c in text), file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -143,6 +143,8 @@ def load_scene_file(path, settings=None) -> SceneSpec:
         raise ValidationError(f"--scene-file {where}: cannot read it ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValidationError(f"{where}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ValidationError(f"{where}: not valid TOML (nested too deeply)") from None
     bad = [k for k in data if k not in _TOP]
     if bad:
         raise ValidationError(f"{where}: unknown key {bad[0]!r}; allowed: {', '.join(_TOP)}")

@@ -181,13 +181,16 @@ def convergence_study(backend_name: str, case_name, *, n0=None, levels=None) -> 
 
 def supported_pairs(backends=None):
     """(backend, manufactured case) for every given (default: registered) backend and every
-    case whose kinematics and regime it serves."""
+    case whose kinematics and regime it serves (none for a backend that declines forcing or
+    is adaptive only: it has no fixed-resolution study of a manufactured case)."""
     from .api import backend_names, get_backend
     from .manufactured import cases
     pairs = []
     for b in backends or backend_names():
         be = get_backend(b)
         b = b if isinstance(b, str) else be
+        if not getattr(be, "forcing", True) or getattr(be, "adaptive", False):
+            continue
         pairs += [(b, name) for name in cases.names()
                   if (cases.case_kinematics(name), "steady") in be.serves]
         if ("small", "dynamic") in be.serves:

@@ -52,3 +52,19 @@ class ClaimsConvergence(OutsiderBackend):
             return super().pressure(scene, R)
         finally:
             spla.spsolve = real
+
+
+class IgnoresForcing(OutsiderBackend):
+    """Solves every scene as if it carried no manufactured forcing (and says nothing)."""
+    name = "broken-forcing"
+
+    def _solve(self, scene, n, level=0, guess=None):
+        sol = super()._solve(scene.replace(forcing=None), n, level, guess)
+        sol.scene = scene
+        return sol
+
+
+class DeclinesForcing(IgnoresForcing):
+    """The same solver, declaring that it does not apply forcing: graded on unforced truths."""
+    name = "declines-forcing"
+    forcing = False

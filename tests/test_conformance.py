@@ -77,12 +77,15 @@ def test_pytest_plugin_runs_the_suites_on_the_outsider(outsider_site, tmp_path):
     assert junit.exists() and "test_edema_conformance" in junit.read_text()
 
 
-BROKEN = [("RobinSignFlipped", "exact_small_strain"), ("FirstOrderCentre", "manufactured_convergence"),
-          ("SmearedInterface", "exact_small_strain"), ("ClaimsConvergence", "manufactured_convergence")]
+BROKEN = [("RobinSignFlipped", "exact_small_strain", "off by"),
+          ("FirstOrderCentre", "manufactured_convergence", "observed order"),
+          ("SmearedInterface", "exact_small_strain", "needs about"),      # O(h): cannot reach tol within its cap
+          ("ClaimsConvergence", "manufactured_convergence", "observed order"),
+          ("IgnoresForcing", "manufactured_convergence", "ignores scene.forcing")]
 
 
-@pytest.mark.parametrize("cls, check", BROKEN)
-def test_broken_backends_are_caught_by_a_named_check(outsider_site, cls, check):
+@pytest.mark.parametrize("cls, check, words", BROKEN)
+def test_broken_backends_are_caught_by_a_named_check(outsider_site, cls, check, words):
     from edema_verify.conformance import run_check
     from edema_verify.api import get_backend
     sys.path.insert(0, HERE)
@@ -90,7 +93,127 @@ def test_broken_backends_are_caught_by_a_named_check(outsider_site, cls, check):
         r = run_check(get_backend(f"broken_backends:{cls}"), check)
     finally:
         sys.path.remove(HERE)
-    assert r.status == "failed" and r.reason, (cls, r)
+    assert r.status == "failed" and words in r.reason, (cls, r)
+
+
+def test_declined_forcing_is_refused_and_graded_on_the_closed_form(outsider_site):
+    """forcing = False: a forced scene is Unsupported, and the order check still runs (against the
+    closed form) on the same solver that the kit catches when it ignores forcing silently."""
+    from edema_verify.api import get_backend
+    from edema_verify.conformance import run_check
+    from edema_verify.errors import Unsupported
+    from edema_verify.manufactured.cases import case
+    sys.path.insert(0, HERE)
+    try:
+        be = get_backend("broken_backends:DeclinesForcing")
+        with pytest.raises(Unsupported, match="forcing"):
+            be.solve(case("small-smooth").scene, n=20)
+        r = run_check(be, "manufactured_convergence")
+    finally:
+        sys.path.remove(HERE)
+    assert r.status == "passed" and "closed-form" in r.reason, r
+
+
+def _with_tests_path(fn):
+    sys.path.insert(0, HERE)
+    try:
+        return fn()
+    finally:
+        sys.path.remove(HERE)
+
+
+def test_adaptive_plug_in_passes_the_kit_but_the_sweep(capsys):
+    """The adaptive-only solve_bvp plug-in (tests/adaptive_backend.py, written from the contract) passes
+    every check but the stiff sweep here (that one runs under -m slow): tolerance sweeps in place of
+    refinements, tolerances in place of fixed resolutions."""
+    from edema_verify.conformance import CHECKS, check_backend
+    rep = _with_tests_path(lambda: check_backend("adaptive_backend:AdaptiveBVP",
+                                                 checks=[c for c in CHECKS if c != "stiff_sweep"]))
+    print(rep.table())
+    assert rep.ok, rep.table()
+    st = {r.name: r for r in rep.results}
+    assert rep.counts()["skipped"] == 2 and "slope" in st["manufactured_convergence"].reason
+
+
+@pytest.mark.slow
+def test_adaptive_plug_in_passes_the_whole_kit():
+    from edema_verify.conformance import check_backend
+    rep = _with_tests_path(lambda: check_backend("adaptive_backend:AdaptiveBVP"))
+    print(rep.table())
+    assert rep.ok and rep.counts()["passed"] == 7, rep.table()
+
+
+@pytest.mark.parametrize("cls, check", [("AdaptiveRobinFlipped", "exact_small_strain"),
+                                        ("AdaptiveOptimistic", "exact_small_strain"),
+                                        ("AdaptiveOptimistic", "manufactured_convergence")])
+def test_broken_adaptive_copies_are_caught_by_a_named_check(cls, check):
+    from edema_verify.api import get_backend
+    from edema_verify.conformance import run_check
+    r = _with_tests_path(lambda: run_check(get_backend(f"broken_adaptive:{cls}"), check))
+    assert r.status == "failed" and "off by" in r.reason and "> its estimate" in r.reason, r
+
+
+def test_adaptive_backend_takes_tol_only():
+    from edema_verify.api import get_backend
+    from edema_verify.errors import ValidationError
+    from edema_verify.scene import named_scene
+    be = _with_tests_path(lambda: get_backend("adaptive_backend:AdaptiveBVP"))
+    sc = named_scene("fig3", kinematics="small")
+    with pytest.raises(ValidationError, match="adaptive only"):
+        be.solve(sc, n=10)
+    with pytest.raises(ValidationError, match="level"):
+        be.solve(sc, tol=1e-4, level=2)
+    assert be.solve(sc).error_estimate["relative"] <= be.default_tol
+
+
+@pytest.mark.convergence
+def test_declined_forcing_keeps_the_order_checks_in_finite_strain_and_dynamics():
+    """fd with forcing = False: orders against spectral at N = 64 (finite strain), the closed form
+    (small strain) and, for dynamics, self-convergence tied to the Laplace-space p."""
+    from edema_verify.backends.fd import FDBackend
+    from edema_verify.conformance import check_backend
+
+    class Unforced(FDBackend):
+        name = "fd-unforced"
+        forcing = False
+    rep = check_backend(Unforced(), checks=["manufactured_convergence", "dynamic_convergence"])
+    assert rep.ok, rep.table()
+    reasons = " ".join(r.reason for r in rep.results)
+    assert "spectral, 64 points" in reasons and "closed-form" in reasons and "Laplace" in reasons
+
+
+def test_failure_messages_state_the_number_and_its_limit():
+    from edema_verify.api import solve
+    from edema_verify.conformance.properties import bounds_regularity_balance
+    from edema_verify.scene import named_scene
+    sc = named_scene("fig3", Y=0.8)
+
+    def nudged(scene, **kw):
+        sol = solve(scene, "fd", **kw)
+        sol.p = sol.p.copy()
+        sol.p[0] = scene.Y + 8e-6
+        return sol
+    with pytest.raises(AssertionError) as exc:
+        bounds_regularity_balance(nudged, sc)
+    assert "max p − Ȳ = 8.0e-06 > 1e-9 Ȳ = 8.0e-10" in str(exc.value), exc.value
+
+
+def test_one_summary_line_everywhere():
+    from edema_verify.conformance import KitReport, CheckResult, summary_line
+    rep = KitReport("x", [CheckResult("a", "passed", ""), CheckResult("b", "skipped", ""),
+                          CheckResult("c", "xfail", "")])
+    assert rep.summary_line() == summary_line("x", 1, 0, 1, 1) == \
+        "edema-verify conformance: x: 3 checks, 1 passed, 0 failed, 1 skipped, 1 expected failures -> PASS"
+    readme = open(os.path.join(HERE, "..", "README.md"), encoding="utf-8").read()
+    assert "edema-verify conformance: mypkg.solver:MyBackend: 9 checks, 7 passed" in readme
+
+
+def test_quick_properties_sample_every_served_kinematics():
+    from edema_verify.conformance.checks import _property_sample
+    from edema_verify.api import get_backend
+    kins = [sc.kinematics for sc in _property_sample(get_backend("fd"), quick=True)]
+    assert kins.count("finite") == 2 and kins.count("small") == 2
+    assert len(_property_sample(get_backend("fd"), quick=False)) == 6
 
 
 def test_expected_failures_are_declared_printed_and_strict(outsider_site):
@@ -158,7 +281,17 @@ def test_csv_written_by_awk_is_graded_pass_and_a_perturbed_field_fails(tmp_path,
     ("# kinematics = small\nresolution,R,p\n1,0,1,2\n", ["line 3", "3 values for 3 columns"][:1] + ["4 values"]),
     ("# kinematics = small\nresolution,R,p\n1,0,x\n", ["line 3", "not a number"]),
     ("# kinematics = small\nresolution,R,p\n1,1.5,1\n", ["line 3", "outside [0, 1]"]),
-    ("# bogus = 1\nresolution,R,p\n1,0,1\n", ["line 1", "unknown key 'bogus'"]),
+    ("# kinematics = small\nresolution,R,p\n1,1.0000001,1\n", ["line 3", "R = 1.0000001 outside [0, 1]"]),
+    ("# kinematics = small\nresolution,R,p\n1,0,nan\n", ["line 3", "NaN in column p"]),
+    ("# kinematics = small\nresolution,R,p\n1,0,1e999\n", ["line 3", "1e999 in column p"]),
+    ("# bogus = 1\nresolution,R,p\n1,0,1\n", ["line 1", "unknown scene key 'bogus'"]),
+    ("# gama = inf\nresolution,R,p\n1,0,1\n", ["line 1", "did you mean 'gamma'"]),
+    ('{"format": "edema-verify-result/1", "scene": {"kinematics": "small"}, "results": [{"resolution": 2, '
+     '"R": [0, 0.5, 1], "fields": {"p": [1, NaN, 0]}}]}', ["NaN in fields.p at row 1 (R = 0.5)"]),
+    ('{"format": "edema-verify-result/1", "scene": {"kinematics": "small"}, "results": [{"resolution": 2, '
+     '"R": [0, 1.0000001], "fields": {"p": [1, 0]}}]}', ["R = 1.0000001 at row 1 outside [0, 1]"]),
+    ('{"format": "edema-verify-result/1", "scene": {"preset": ["fig3"]}, "results": [1]}', ["scene preset"]),
+    ('{"format": "edema-verify-result/1", "scene": {"kinematics": "small"}, "results": [1]}', ["results[0]"]),
     ("# kinematics = small\n", ["no header"]),
     ('{"format": "edema-verify-result/1", "scene": {}}', ["'results' missing"]),
     ('{"format": "x", "scene": {}, "results": []}', ["'format'"]),
@@ -174,6 +307,15 @@ def test_malformed_result_files_exit_2_naming_the_key_or_line(tmp_path, capsys, 
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     for w in words:
         assert w in err, (w, err)
+
+
+def test_byte_order_mark_and_free_comments_are_accepted(tmp_path, capsys):
+    from edema_verify.cli import main
+    text = _awk(tmp_path).read_text()
+    f = tmp_path / "bom.csv"
+    f.write_bytes(b"\xef\xbb\xbf" + ("# generated with n = 40, by awk\n# a note: x=1, y = 2\n" + text).encode())
+    assert main(["check", str(f)]) == 0, capsys.readouterr().err
+    assert "PASS" in capsys.readouterr().out
 
 
 def test_several_resolutions_give_observed_orders(tmp_path):

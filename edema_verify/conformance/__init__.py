@@ -3,7 +3,7 @@
 >>> from edema_verify.conformance import check_backend        # doctest: +SKIP
 >>> report = check_backend("fd")                              # doctest: +SKIP
 >>> print(report.summary_line())                              # doctest: +SKIP
-edema-verify conformance: fd: 9 checks, 9 passed, 0 failed, 0 skipped, 0 expected failures
+edema-verify conformance: fd: 9 checks, 9 passed, 0 failed, 0 skipped, 0 expected failures -> PASS
 
 :func:`check_backend` runs every check of :data:`~edema_verify.conformance.checks.CHECKS`
 that applies and returns pass/fail per check with a one-line reason, in the manner of
@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from .checks import CHECKS, CheckFailed, NotApplicable
 
 __all__ = ["check_backend", "CheckResult", "KitReport", "parametrize_checks", "run_check", "as_pytest_outcome", "CHECKS",
-           "MARKERS"]
+           "MARKERS", "summary_line", "release_memory"]
 
 #: the pytest marker of each check (so ``-m convergence`` / ``-m properties`` select them)
 MARKERS = {"manufactured_convergence": "convergence", "dynamic_convergence": "convergence",
@@ -66,13 +66,42 @@ class KitReport:
 
     def summary_line(self) -> str:
         c = self.counts()
-        return (f"edema-verify conformance: {self.backend}: {len(self.results)} checks, {c['passed']} passed, "
-                f"{c['failed'] + c['xpass']} failed, {c['skipped']} skipped, {c['xfail']} expected failures"
-                f" -> {'PASS' if self.ok else 'FAIL'}")
+        return summary_line(self.backend, c["passed"], c["failed"] + c["xpass"], c["skipped"], c["xfail"])
 
     def table(self) -> str:
         lines = [f"{r.name:<26} {r.status.upper():<8} {r.seconds:7.1f} s  {r.reason}" for r in self.results]
         return "\n".join(lines + [self.summary_line()])
+
+
+def summary_line(backend, passed, failed, skipped, xfail) -> str:
+    """The kit's count line (CLI, :class:`KitReport` and the pytest plugin alike); an expected
+    failure that passed counts as failed."""
+    n = passed + failed + skipped + xfail
+    ok = failed == 0 and passed > 0
+    return (f"edema-verify conformance: {backend}: {n} checks, {passed} passed, {failed} failed, {skipped} skipped, "
+            f"{xfail} expected failures -> {'PASS' if ok else 'FAIL'}")
+
+
+_trim = None
+
+
+def release_memory():
+    """Hand freed memory back to the operating system (between checks and between the stiff
+    sweep's cases). glibc keeps freed buffers below its dynamic mmap threshold in the heap, so
+    the large reference solves of successive stiff cases stacked up: the quick kit on spectral
+    held 1.2 GB after its sweep although its live data was under 100 MB. A no-op without glibc."""
+    import gc
+    global _trim
+    gc.collect()
+    if _trim is None:
+        try:
+            import ctypes
+            import ctypes.util
+            _trim = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+        except (OSError, AttributeError, TypeError):
+            _trim = False
+    if _trim:
+        _trim(0)
 
 
 def _backend(spec):
@@ -93,6 +122,8 @@ def run_check(be, name, quick=True) -> CheckResult:
         status, reason = "failed", " ".join(str(exc).split())[:300]
     except Exception as exc:            # a crash inside the backend is a failed check, with its type
         status, reason = "failed", f"{type(exc).__name__}: {' '.join(str(exc).split())[:260]}"
+    finally:
+        release_memory()
     if name in expected:
         if status == "failed":
             status, reason = "xfail", f"expected failure: {expected[name]} ({reason})"

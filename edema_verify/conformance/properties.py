@@ -23,26 +23,33 @@ def bounds_regularity_balance(solve, sc):
     and the capillary inflow equals the outflow through R = 1 (to 1e-4)."""
     sol = solve(sc, tol=1e-7)
     Y = max(sc.Y, 1e-300)
-    assert np.all(sol.p <= sc.Y + 1e-9 * Y) and np.all(sol.p >= -1e-9 * Y), \
-        f"p outside [0, Ȳ]: min {np.min(sol.p):.3e}, max {np.max(sol.p):.3e}, Ȳ = {sc.Y}"
+    slack = 1e-9 * Y
+    over, under = float(np.max(sol.p)) - sc.Y, -float(np.min(sol.p))
+    assert over <= slack, f"max p − Ȳ = {over:.1e} > 1e-9 Ȳ = {slack:.1e} (Ȳ = {sc.Y:g}, at R = {sol.R[np.argmax(sol.p)]:.4g})"
+    assert under <= slack, f"min p = {-under:.1e} < −1e-9 Ȳ = {-slack:.1e} (Ȳ = {sc.Y:g}, at R = {sol.R[np.argmin(sol.p)]:.4g})"
     if sc.kinematics == "finite":
-        assert np.all(sol.fields(sol.R)["J"] > 0), "J ≤ 0 somewhere"
+        J = sol.fields(sol.R)["J"]
+        assert np.all(J > 0), f"min J = {np.min(J):.3e} ≤ 0 (at R = {sol.R[np.argmin(J)]:.4g})"
     c = sol.eval(np.array([0.0, 1e-7]))
     dense = sol.eval(np.linspace(0, 1, 2001))
     dp_scale = np.max(np.abs(dense["dp"])) + 1e-9 * Y
-    assert abs(c["dp"][0]) <= 1e-2 * dp_scale, f"p′(0) = {c['dp'][0]:.3e} is not 0 (scale {dp_scale:.3e})"
+    assert abs(c["dp"][0]) <= 1e-2 * dp_scale, \
+        f"|p′(0)| = {abs(c['dp'][0]):.2e} > 1e-2 max|p′| = {1e-2 * dp_scale:.2e} (p′(0) must be 0)"
     du_scale = np.max(np.abs(dense["du"])) + 1e-9 * Y
-    assert abs(c["u"][1] / 1e-7 - c["du"][0]) <= 1e-3 * du_scale, "f′(0) ≠ f/R at the centre"
+    gap = abs(c["u"][1] / 1e-7 - c["du"][0])
+    assert gap <= 1e-3 * du_scale, \
+        f"|u(1e-7)/1e-7 − u′(0)| = {gap:.2e} > 1e-3 max|u′| = {1e-3 * du_scale:.2e} (f′(0) must equal f/R)"
     b = sol.balance()
-    assert b["mismatch"] <= 1e-4, f"inflow {b['inflow']:.6e} against outflow {b['outflow']:.6e}"
+    assert b["mismatch"] <= 1e-4, \
+        f"balance mismatch {b['mismatch']:.2e} > 1e-4 (inflow {b['inflow']:.6e}, outflow {b['outflow']:.6e})"
 
 
 def zero_permeability(solve, sc):
     """Lp̄ = 0 everywhere: no fluid enters, the tissue stays undeformed."""
     sc = sc.replace(Lp=tuple(0.0 for _ in sc.Lp), gamma=sc.gamma if sc.gamma > 0 else 1.0)
     sol = solve(sc, n=40)
-    assert np.max(np.abs(sol.p)) <= 1e-12 and np.max(np.abs(sol.u)) <= 1e-12, \
-        f"max |p| {np.max(np.abs(sol.p)):.2e}, max |u| {np.max(np.abs(sol.u)):.2e} at Lp̄ = 0"
+    mp, mu = float(np.max(np.abs(sol.p))), float(np.max(np.abs(sol.u)))
+    assert mp <= 1e-12 and mu <= 1e-12, f"max |p| = {mp:.2e}, max |u| = {mu:.2e} at Lp̄ = 0 (limit 1e-12 each)"
 
 
 def decreasing_lp_monotone(solve, sc):
@@ -50,7 +57,8 @@ def decreasing_lp_monotone(solve, sc):
     sc = sc.replace(Lp=tuple(sorted(sc.Lp, reverse=True)), gamma=sc.gamma if sc.gamma > 0 else 1.0)
     sol = solve(sc, tol=1e-7)
     rise = float(np.max(np.diff(sol.p))) if sol.p.size > 1 else 0.0
-    assert rise <= 1e-9 * max(sc.Y, 1e-300), f"p rises outwards by {rise:.3e}"
+    limit = 1e-9 * max(sc.Y, 1e-300)
+    assert rise <= limit, f"p rises outwards by {rise:.2e} > 1e-9 Ȳ = {limit:.1e} (Lp̄ decreasing outwards)"
 
 
 def small_strain_limit(solve, sc):
@@ -65,7 +73,8 @@ def small_strain_limit(solve, sc):
         d.append(max(np.max(np.abs(a.eval(R)[k] - b.eval(R)[k])) for k in ("u", "p")))
     if d[1] <= 1e-13:
         return
-    assert 3.5 < d[0] / d[1] < 4.5, f"finite − small strain at Ȳ = 2e-3, 1e-3: {d}"
+    assert 3.5 < d[0] / d[1] < 4.5, (f"(finite − small) at Ȳ = 2e-3 over Ȳ = 1e-3: ratio {d[0] / d[1]:.3g} outside "
+                                     f"(3.5, 4.5) (differences {d[0]:.3e}, {d[1]:.3e}; O(Ȳ²) gives 4)")
 
 
 def agrees_with_reference(solve, sc):
@@ -83,9 +92,11 @@ def agrees_with_reference(solve, sc):
         ref = solve_with(sc, "spectral", tol=1e-9)
         unc = estimated(ref.error_estimate)
     d = relative_differences(steady_quantities(sol, R), steady_quantities(ref, R))
-    bad = {k: (v, sol.error_estimate[k]) for k, v in d.items()
-           if v > 3 * sol.error_estimate[k] + unc.get(k, 0.0) + 1e-10}
-    assert not bad, "outside its estimate: " + ", ".join(f"{k} {v:.2e} (estimate {e:.2e})" for k, (v, e) in bad.items())
+    limit = {k: 3 * sol.error_estimate[k] + unc.get(k, 0.0) + 1e-10 for k in d}
+    bad = [k for k, v in d.items() if v > limit[k]]
+    assert not bad, "outside its estimate: " + ", ".join(
+        f"{k} off by {d[k]:.2e} > {limit[k]:.2e} (3 × estimate {sol.error_estimate[k]:.2e} + reference "
+        f"{unc.get(k, 0.0):.1e} + 1e-10)" for k in bad)
 
 
 #: name -> (function, kinematics it needs: None = any the backend serves)

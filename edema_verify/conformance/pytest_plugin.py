@@ -49,9 +49,7 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     results = _RESULTS
     if not results:
         return
+    from . import summary_line
     for spec, st in results.items():
-        n = len(st)
         c = {k: st.count(k) for k in ("passed", "failed", "skipped", "xfail")}
-        terminalreporter.write_line(f"edema-verify conformance: {spec}: {n} checks ran, {c['passed']} passed, "
-                                    f"{c['failed']} failed, {c['skipped']} skipped, {c['xfail']} expected failures"
-                                    f" -> {'PASS' if c['failed'] == 0 and c['passed'] else 'FAIL'}")
+        terminalreporter.write_line(summary_line(spec, c["passed"], c["failed"], c["skipped"], c["xfail"]))

@@ -11,12 +11,16 @@
     50,0.0,0.123,0.0,1.0012
     50,0.02,...
 
-  The first line that is not a comment is the header. Columns: ``resolution`` (an
+  A comment of the form ``# NAME = VALUE`` with NAME a single word is a scene line, and
+  NAME must be one of the keys above (a misspelt key is refused, not ignored); every other
+  comment is free text (``# generated with n = 60`` included). A UTF-8 byte-order mark is
+  accepted. The first line that is not a comment is the header. Columns: ``resolution`` (an
   integer, the solver's own resolution; several resolutions of one scene may share
   the file), ``t`` (dynamic scenes only, and then required), ``R`` (in [0, 1]), and
   any of the fields ``p, f, u, J, strain_r, strain_t, compressive_stress_r,
   compressive_stress_t``. Every value is a finite number; every row has as many
-  values as the header has names.
+  values as the header has names. A refusal names the line and column (CSV) or the key
+  and row (JSON) and the value found.
 
 **JSON**::
 
@@ -38,6 +42,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 
 import numpy as np
 
@@ -56,28 +61,28 @@ class Malformed(ValidationError):
 
 
 def _scene_from(keys: dict, where):
-    from ..scene import SCENES, Scene, apply_settings, check_setting
+    from ..scene import SCENES, Scene, check_setting
     preset = keys.pop("preset", None) or keys.pop("scene", None)
-    base = dict(SCENES.get(preset or "fig3"))
-    if preset is not None and preset not in SCENES:
+    if preset is not None and (not isinstance(preset, str) or preset not in SCENES):
         raise Malformed(f"{where}: scene preset must be one of {', '.join(SCENES)}, got {preset!r}")
+    base = dict(SCENES.get(preset or "fig3"))
     if preset is None:
         base.update(edges=(), Lp=(1.0,), gamma=1.0)
     kw = dict(base)
-    for key in ("kinematics", "regime"):
-        if key in keys:
-            kw[key] = check_setting(key, keys.pop(key))
-    if "Lp" in keys:
-        vals = keys.pop("Lp")
-        vals = vals if isinstance(vals, list) else [v for v in str(vals).split(",") if v.strip()]
-        kw["Lp"] = tuple(check_setting("Lp", v) for v in vals)
-    if "R_damage" in keys:
-        vals = keys.pop("R_damage")
-        vals = vals if isinstance(vals, list) else [v for v in str(vals).split(",") if v.strip()]
-        kw["edges"] = tuple(check_setting("R_damage", v) for v in vals)
-    for key in ("Y", "gamma", "lam", "mu", "t_end"):
-        if key in keys:
-            kw[key] = check_setting(key, keys.pop(key))
+    try:
+        for key in ("kinematics", "regime"):
+            if key in keys:
+                kw[key] = check_setting(key, keys.pop(key))
+        for key, field in (("Lp", "Lp"), ("R_damage", "edges")):
+            if key in keys:
+                vals = keys.pop(key)
+                vals = vals if isinstance(vals, list) else [v for v in str(vals).split(",") if v.strip()]
+                kw[field] = tuple(check_setting(key, v) for v in vals)
+        for key in ("Y", "gamma", "lam", "mu", "t_end"):
+            if key in keys:
+                kw[key] = check_setting(key, keys.pop(key))
+    except ValidationError as exc:
+        raise Malformed(f"{where}: scene: {exc}") from None
     if kw.get("regime") == "dynamic" and kw.get("t_end") is None:
         kw["t_end"] = 5.0
     try:
@@ -86,21 +91,46 @@ def _scene_from(keys: dict, where):
         raise Malformed(f"{where}: scene: {exc}") from None
 
 
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+def _read_text(path):
+    """The file's text (UTF-8; a byte-order mark is dropped)."""
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise Malformed(f"{path}: cannot read ({exc.strerror or exc})") from None
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise Malformed(f"{path}: not UTF-8 text (byte {exc.start}: {raw[exc.start:exc.start + 1]!r})") from None
+
+
+def _comment(body, keys, path, i):
+    """A comment's scene line ``NAME = VALUE`` into ``keys``; free text otherwise."""
+    if "=" not in body:
+        return
+    k, v = (x.strip() for x in body.split("=", 1))
+    if not _NAME.match(k):
+        return                                        # free text that happens to contain '='
+    if k not in SCENE_KEYS:
+        import difflib
+        near = difflib.get_close_matches(k, SCENE_KEYS, n=1)
+        hint = f"; did you mean {near[0]!r}?" if near else ""
+        raise Malformed(f"{path}: line {i}: unknown scene key {k!r}{hint} (allowed: {', '.join(SCENE_KEYS)}; "
+                        f"a free comment must not read '# name = value')")
+    keys[k] = v
+
+
 def _csv(path):
     keys, header, rows = {}, None, []
-    with open(path, encoding="utf-8") as fh:
-        lines = fh.read().splitlines()
-    for i, line in enumerate(lines, 1):
+    for i, line in enumerate(_read_text(path).splitlines(), 1):
         s = line.strip()
         if not s:
             continue
         if s.startswith("#"):
-            body = s.lstrip("#").strip()
-            if "=" in body:
-                k, v = (x.strip() for x in body.split("=", 1))
-                if k not in SCENE_KEYS:
-                    raise Malformed(f"{path}: line {i}: unknown key {k!r} (allowed: {', '.join(SCENE_KEYS)})")
-                keys[k] = v
+            _comment(s.lstrip("#").strip(), keys, path, i)
             continue
         cells = [c.strip() for c in s.split(",")]
         if header is None:
@@ -108,7 +138,7 @@ def _csv(path):
             allowed = ("resolution", "t", "R") + AT_KEYS
             bad = [c for c in header if c not in allowed]
             if bad:
-                raise Malformed(f"{path}: line {i}: unknown column {bad[0]!r} (allowed: {', '.join(allowed)})")
+                raise Malformed(f"{path}: line {i}: unknown column {bad[0][:40]!r} (allowed: {', '.join(allowed)})")
             if len(set(header)) != len(header):
                 raise Malformed(f"{path}: line {i}: a column appears twice")
             for need in ("resolution", "R"):
@@ -119,12 +149,16 @@ def _csv(path):
             continue
         if len(cells) != len(header):
             raise Malformed(f"{path}: line {i}: {len(cells)} values for {len(header)} columns")
-        try:
-            vals = [float(c) for c in cells]
-        except ValueError:
-            raise Malformed(f"{path}: line {i}: a value is not a number ({s[:60]!r})") from None
-        if not all(math.isfinite(v) for v in vals):
-            raise Malformed(f"{path}: line {i}: a value is not finite")
+        vals = []
+        for name, c in zip(header, cells):
+            try:
+                v = float(c)
+            except ValueError:
+                raise Malformed(f"{path}: line {i}: column {name}: {c[:40]!r} is not a number") from None
+            if not math.isfinite(v):
+                raise Malformed(f"{path}: line {i}: {'NaN' if math.isnan(v) else c[:40]} in column {name} "
+                                f"(every value must be finite)")
+            vals.append(v)
         rows.append((i, dict(zip(header, vals))))
     if header is None:
         raise Malformed(f"{path}: no header line (column names)")
@@ -140,11 +174,11 @@ def _csv(path):
     for i, r in rows:
         res = r["resolution"]
         if res != int(res) or res < 1:
-            raise Malformed(f"{path}: line {i}: resolution must be an integer >= 1, got {res:g}")
+            raise Malformed(f"{path}: line {i}: resolution must be an integer >= 1, got {res!r}")
         if not 0.0 <= r["R"] <= 1.0:
-            raise Malformed(f"{path}: line {i}: R = {r['R']:g} outside [0, 1]")
+            raise Malformed(f"{path}: line {i}: R = {r['R']!r} outside [0, 1]")
         if dynamic and not 0.0 <= r["t"] <= scene.t_end:
-            raise Malformed(f"{path}: line {i}: t = {r['t']:g} outside [0, t_end = {scene.t_end:g}]")
+            raise Malformed(f"{path}: line {i}: t = {r['t']!r} outside [0, t_end = {scene.t_end!r}]")
         entries.setdefault(int(res), []).append(r)
     fields = [c for c in header if c in AT_KEYS]
     out = []
@@ -153,8 +187,9 @@ def _csv(path):
             ts = sorted({r["t"] for r in rs})
             Rs = sorted({r["R"] for r in rs})
             grid = {(r["t"], r["R"]): r for r in rs}
-            if len(grid) != len(ts) * len(Rs):
-                raise Malformed(f"{path}: resolution {res}: the (t, R) rows do not form a grid")
+            if len(grid) != len(rs) or len(grid) != len(ts) * len(Rs):
+                raise Malformed(f"{path}: resolution {res}: the (t, R) rows do not form a grid ({len(rs)} rows, "
+                                f"{len(ts)} times × {len(Rs)} radii)")
             F = {f: np.array([[grid[(t, R)][f] for R in Rs] for t in ts]) for f in fields}
             out.append({"resolution": res, "R": np.array(Rs), "t": np.array(ts), "fields": F})
         else:
@@ -163,16 +198,47 @@ def _csv(path):
     return scene, keys.get("solver", ""), out
 
 
+def _numbers(value, where, what):
+    """A JSON number list (or list of lists) as a float array; anything else (strings, booleans,
+    objects, ragged lists) is refused."""
+    a = None
+    if _numeric(value):
+        try:
+            a = np.asarray(value, dtype=float)
+        except (ValueError, OverflowError):
+            a = None
+    if a is None:
+        raise Malformed(f"{where}: {what} must be a list of numbers")
+    return a
+
+
+def _numeric(v, depth=0):
+    if isinstance(v, bool):
+        return False
+    if isinstance(v, (int, float)):
+        return depth > 0
+    return isinstance(v, list) and depth < 2 and all(_numeric(x, depth + 1) for x in v)
+
+
+def _first_bad(a):
+    """Index (tuple) and text of the first non-finite value of ``a``."""
+    idx = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+    v = a[idx]
+    return idx, "NaN" if np.isnan(v) else ("inf" if v > 0 else "-inf")
+
+
 def _json(path):
+    text = _read_text(path)
     try:
-        with open(path, encoding="utf-8") as fh:
-            d = json.load(fh)
+        d = json.loads(text)
     except json.JSONDecodeError as exc:
         raise Malformed(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    except RecursionError:
+        raise Malformed(f"{path}: not valid JSON (nested too deeply)") from None
     if not isinstance(d, dict):
         raise Malformed(f"{path}: the top level must be an object")
     if d.get("format") != FORMAT:
-        raise Malformed(f"{path}: key 'format' must be {FORMAT!r}, got {d.get('format')!r}")
+        raise Malformed(f"{path}: key 'format' must be {FORMAT!r}, got {str(d.get('format'))[:40]!r}")
     for k in ("scene", "results"):
         if k not in d:
             raise Malformed(f"{path}: key {k!r} missing")
@@ -180,7 +246,7 @@ def _json(path):
         raise Malformed(f"{path}: key 'scene' must be an object")
     bad = [k for k in d["scene"] if k not in SCENE_KEYS]
     if bad:
-        raise Malformed(f"{path}: scene: unknown key {bad[0]!r} (allowed: {', '.join(SCENE_KEYS)})")
+        raise Malformed(f"{path}: scene: unknown key {bad[0][:40]!r} (allowed: {', '.join(SCENE_KEYS)})")
     scene = _scene_from(dict(d["scene"]), path)
     dynamic = scene.regime == "dynamic"
     if not isinstance(d["results"], list) or not d["results"]:
@@ -188,39 +254,58 @@ def _json(path):
     out = []
     for j, e in enumerate(d["results"]):
         where = f"{path}: results[{j}]"
+        if not isinstance(e, dict):
+            raise Malformed(f"{where}: must be an object with resolution, R and fields")
         for k in ("resolution", "R", "fields"):
             if k not in e:
                 raise Malformed(f"{where}: key {k!r} missing")
-        try:
-            R = np.asarray(e["R"], dtype=float)
-        except (TypeError, ValueError):
-            raise Malformed(f"{where}: key 'R' must be a list of numbers") from None
-        if R.ndim != 1 or not np.all(np.isfinite(R)) or np.any(R < 0) or np.any(R > 1):
-            raise Malformed(f"{where}: key 'R' must be finite numbers in [0, 1]")
+        res = e["resolution"]
+        if isinstance(res, bool) or not isinstance(res, int) or res < 1:
+            raise Malformed(f"{where}: key 'resolution' must be an integer >= 1, got {str(res)[:40]}")
+        R = _numbers(e["R"], where, "key 'R'")
+        if R.ndim != 1 or R.size == 0:
+            raise Malformed(f"{where}: key 'R' must be a non-empty list of numbers, got shape {R.shape}")
+        if not np.all(np.isfinite(R)):
+            (i,), v = _first_bad(R)
+            raise Malformed(f"{where}: {v} in R at row {i}")
+        if np.any((R < 0) | (R > 1)):
+            i = int(np.argmax((R < 0) | (R > 1)))
+            raise Malformed(f"{where}: R = {float(R[i])!r} at row {i} outside [0, 1]")
         t = None
         if dynamic:
             if "t" not in e:
                 raise Malformed(f"{where}: key 't' missing (dynamic scene)")
-            t = np.asarray(e["t"], dtype=float)
+            t = _numbers(e["t"], where, "key 't'")
+            if t.ndim != 1 or t.size == 0:
+                raise Malformed(f"{where}: key 't' must be a non-empty list of numbers, got shape {t.shape}")
+            if not np.all(np.isfinite(t)):
+                (i,), v = _first_bad(t)
+                raise Malformed(f"{where}: {v} in t at row {i}")
+            if np.any((t < 0) | (t > scene.t_end)):
+                i = int(np.argmax((t < 0) | (t > scene.t_end)))
+                raise Malformed(f"{where}: t = {float(t[i])!r} at row {i} outside [0, t_end = {scene.t_end!r}]")
+        if not isinstance(e["fields"], dict):
+            raise Malformed(f"{where}: key 'fields' must be an object of field: values")
         bad = [k for k in e["fields"] if k not in AT_KEYS]
         if bad:
-            raise Malformed(f"{where}: fields: unknown field {bad[0]!r} (allowed: {', '.join(AT_KEYS)})")
+            raise Malformed(f"{where}: fields: unknown field {bad[0][:40]!r} (allowed: {', '.join(AT_KEYS)})")
         F = {}
+        shape = (t.size, R.size) if dynamic else (R.size,)
         for k, v in e["fields"].items():
             try:
-                a = np.asarray(v, dtype=float)
-            except (TypeError, ValueError):
+                a = _numbers(v, where, "fields")
+            except Malformed:
                 raise Malformed(f"{where}: fields.{k} is not numeric") from None
-            shape = (t.size, R.size) if dynamic else (R.size,)
-            if a.shape != shape or not np.all(np.isfinite(a)):
-                raise Malformed(f"{where}: fields.{k} must be {'t × R' if dynamic else 'one value per R'} "
-                                f"finite numbers, shape {shape}, got {a.shape}")
+            if a.shape != shape:
+                raise Malformed(f"{where}: fields.{k} must be {'t × R' if dynamic else 'one value per R'}, "
+                                f"shape {shape}, got {a.shape}")
+            if not np.all(np.isfinite(a)):
+                idx, val = _first_bad(a)
+                at = f"row {idx[-1]} (R = {float(R[idx[-1]])!r}" + (f", t = {float(t[idx[0]])!r})" if dynamic else ")")
+                raise Malformed(f"{where}: {val} in fields.{k} at {at}")
             F[k] = a
         if not F:
             raise Malformed(f"{where}: no field")
-        res = e["resolution"]
-        if not isinstance(res, int) or res < 1:
-            raise Malformed(f"{where}: key 'resolution' must be an integer >= 1")
         out.append({"resolution": res, "R": R, "t": t, "fields": F})
     return scene, str(d.get("solver", "")), sorted(out, key=lambda e: e["resolution"])
 
@@ -230,8 +315,12 @@ def load_result(path):
     raises :class:`Malformed` (a ValidationError) naming the key or the line."""
     if not os.path.isfile(path):
         raise Malformed(f"{path}: no such file")
-    with open(path, "rb") as fh:
-        head = fh.read(64).lstrip()
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(64)
+    except OSError as exc:
+        raise Malformed(f"{path}: cannot read ({exc.strerror or exc})") from None
+    head = head.removeprefix(b"\xef\xbb\xbf").lstrip()
     return _json(path) if path.endswith(".json") or head.startswith(b"{") else _csv(path)
 
 

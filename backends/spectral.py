@@ -48,6 +48,8 @@ __all__ = ["SpectralBackend", "SpectralSystem", "pieces", "cheb", "cheb_coeffici
 STIFF = 16.0            # √Lp · width above which a layer is split
 N_MAX = 256             # points per piece before giving up
 MARGIN = 2.0            # --tol: the next N aims its predicted estimate at tol / MARGIN
+#: quantities that need only u and u/R (their errors grow more slowly with N than the tails' N²)
+DISPLACEMENT_VALUES = frozenset({"u", "f", "strain_t", "max_stretch_t"})
 
 
 @functools.lru_cache(maxsize=64)
@@ -486,14 +488,13 @@ class SpectralBackend(Backend):
         quantity k is the error of N₀ (to within the ratio below); the error of N is
         SAFETY · c_k r_k/(1 − r_k), r_k = (t_N/t_{N₀}) (N/N₀)^κ with t the fitted coefficient
         tails (errors fall like the tails times N^κ, the collocation error's own growth with
-        N: κ = 2 for a quantity with u′ or p′ in it, 1.5 for the values; fig3 measured 2.0 and
-        1.6). Rounding floors every estimate (2 eps N², and near the rounding level the change
+        N: κ = 1.5 for u, f, u/R and its maximum, 2 for the rest; fig3 measured ≤ 1.3 and
+        1.6–2.4). Rounding floors every estimate (2 eps N², and near the rounding level the change
         one more Newton correction makes). If the estimate misses tol, N grows from the finer
         solve's decay; if the changes stop shrinking (rounding plateau) or N passes N_MAX, the
         solve fails loudly. Two answers at rounding level (no coefficient above rounding, e.g.
         p ≡ Ȳ, u ≡ 0 at Γ̄ = 0) are certified by their change."""
-        from edema_verify.quantities import (DERIVATIVE_QUANTITIES, estimate_record, probe, relative_differences,
-                                             steady_quantities, worst)
+        from edema_verify.quantities import estimate_record, probe, relative_differences, steady_quantities, worst
         t_start = time.perf_counter()
         N = int(n0 or self.tol_n)
         sols, history = [], []
@@ -523,7 +524,7 @@ class SpectralBackend(Backend):
                 Nc = prev.resolution["points_per_piece"]
                 tail_c = prev._decay[1]
                 grow = N / Nc
-                r = {k: (tail / tail_c) * grow ** (2.0 if k in DERIVATIVE_QUANTITIES else 1.5) if tail_c > 0
+                r = {k: (tail / tail_c) * grow ** (1.5 if k in DISPLACEMENT_VALUES else 2.0) if tail_c > 0
                      else math.inf for k in change}
                 ratio = worst(change) / (tail_c * Nc * Nc) if tail_c > 0 else None
                 if resolved and prev._decay[2]:

@@ -25,7 +25,7 @@ import numpy as np
 
 from .norms import field_scale, max_abs, scalar_scale
 
-__all__ = ["AT_KEYS", "PERIPHERY", "STEADY_SCALARS", "DERIVATIVE_QUANTITIES", "DYNAMIC_SCALARS", "Quantities", "probe",
+__all__ = ["AT_KEYS", "PERIPHERY", "STEADY_SCALARS", "DYNAMIC_SCALARS", "Quantities", "probe",
            "steady_quantities", "dynamic_quantities", "relative_differences", "estimate_record", "estimated", "worst"]
 
 AT_KEYS = ("p", "f", "u", "J", "strain_r", "strain_t", "compressive_stress_r", "compressive_stress_t")
@@ -33,9 +33,6 @@ AT_KEYS = ("p", "f", "u", "J", "strain_r", "strain_t", "compressive_stress_r", "
 PERIPHERY = {"max_compressive_stress_r": "compressive_stress_r", "max_compressive_stress_t": "compressive_stress_t",
              "max_stretch_r": "stretch_r", "max_stretch_t": "stretch_t"}
 STEADY_SCALARS = tuple(PERIPHERY) + ("outflow",)
-#: the steady quantities that involve u′ or p′ (the rest need only u, u/R and p)
-DERIVATIVE_QUANTITIES = frozenset({"J", "strain_r", "compressive_stress_r", "compressive_stress_t",
-                                   "max_compressive_stress_r", "max_compressive_stress_t", "max_stretch_r", "outflow"})
 DYNAMIC_SCALARS = ("t_ss",)
 _SCALE_FIELDS = AT_KEYS + ("stretch_r", "stretch_t")
 

@@ -44,6 +44,7 @@ def test_outsider_plug_in_passes_the_kit(outsider_site, capsys):
     assert "9 checks" in rep.summary_line() and "PASS" in rep.summary_line()
 
 
+@pytest.mark.slow
 def test_plug_in_appears_everywhere(outsider_site, capsys, tmp_path):
     from edema_verify.cli import main
     from edema_verify.studies import supported_pairs

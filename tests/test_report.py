@@ -81,7 +81,7 @@ SCENES = {
 }
 
 
-@pytest.mark.parametrize("fname", list(SCENES))
+@pytest.mark.parametrize("fname", [f if f == "three.toml" else pytest.param(f, marks=pytest.mark.slow) for f in SCENES])
 def test_custom_scene_report_builds_what_applies(tmp_path, fname):
     from concurrent.futures import ThreadPoolExecutor
     from edema_verify.report import build_report

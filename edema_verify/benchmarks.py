@@ -12,7 +12,6 @@ rounding (1e-12).
 """
 from __future__ import annotations
 
-import math
 import statistics
 import time
 
@@ -20,17 +19,35 @@ import numpy as np
 
 from .quantities import estimated, relative_differences, steady_quantities, worst
 
-__all__ = ["timed", "reference", "work_precision", "peer_ratios", "scaling", "dynamic_certification",
-           "effectivity_summary", "compare_steady", "EFF_FLOOR"]
+__all__ = ["timed", "reference", "work_precision", "peer_ratios", "all_peer_ratios", "error_in", "scaling",
+           "dynamic_certification", "effectivity_summary", "compare_steady", "paper_steady_cases", "unknowns",
+           "EFF_FLOOR", "PEER", "RATIO_QUANTITIES", "RATIO_TARGETS", "WARMUPS"]
 
 EFF_FLOOR = 1e-12
 PEER_TOLS = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]
+PEER = "peer: plain solve_bvp"
+#: the quantities a peer ratio's true error is taken over: the headline (p and u), and every reported one
+RATIO_QUANTITIES = {"p_u": ("p", "u"), "every": None}
+RATIO_TARGETS = (1e-8, 1e-11)
+#: how a timing is warmed up: "each" (a warm-up call before every timed setting, excluded) or
+#: "backend" (one warm-up solve per backend and scene first; every setting's own first call counts)
+WARMUPS = ("each", "backend")
 
 
-def timed(fn, repeats):
-    """(result, median seconds) over ``repeats`` calls after one warm-up; the result is
-    that of the run closest to the median, so its own setup/solve times belong to it."""
-    fn()
+def paper_steady_cases():
+    """The paper report's steady work-precision cases, [(label, key, scene)]: fig3 (finite strain,
+    Γ̄ = 1) and its small-strain twin at Γ̄ = ∞ (a closed form)."""
+    from .scene import named_scene
+    return [("fig3 finite, Γ̄=1", "finite", named_scene("fig3")),
+            ("fig3 small strain, Γ̄=∞", "small", named_scene("fig3", kinematics="small", gamma="inf"))]
+
+
+def timed(fn, repeats, warmup=None):
+    """(result, median seconds) over ``repeats`` calls after one warm-up (``warmup()``, default
+    ``fn()``; False: none, the caller warmed up); the result is that of the run closest to the
+    median, so its own setup/solve times belong to it."""
+    if warmup is not False:
+        (warmup or fn)()
     runs = []
     for _ in range(max(1, repeats)):
         t0 = time.perf_counter()
@@ -112,15 +129,25 @@ def _effectivities(est, true, ref_acc):
     return {k: est[k] / true[k] for k in true if k in est and true[k] > max(100 * ref_acc, EFF_FLOOR)}
 
 
-def work_precision(scene, backends, repeats=3, quick=False, ref=None, peer=True, log=None):
+def work_precision(scene, backends, repeats=3, every=1, ref=None, peer=True, log=None, warmup="each"):
     """Rows per setting: each backend's ``tolerances`` (``--tol``), its ``fixed`` resolutions,
-    and the peer at residual tolerances; with true errors, estimates and effectivities per
-    quantity and timings."""
+    and the peer at residual tolerances (every ``every``-th of each list); with true errors,
+    estimates and effectivities per quantity and timings (median of ``repeats``, warmed up as
+    ``warmup`` says: :data:`WARMUPS`)."""
     from .api import get_backend
     from .errors import ConvergenceError
     from .peer import peer_solve
     ref, ref_acc, ref_what = reference(scene) if ref is None else ref
     rows = []
+    each = warmup == "each"
+
+    def first(fn):
+        """The one warm-up of a backend (warmup="backend"); a loud failure is left to its timed row."""
+        if not each:
+            try:
+                fn()
+            except (ConvergenceError, RuntimeError):
+                pass
 
     def add(label, kind, setting, sol, wall):
         true = true_errors(sol, ref, scene)
@@ -140,63 +167,65 @@ def work_precision(scene, backends, repeats=3, quick=False, ref=None, peer=True,
             be.check(scene)
         except Exception:
             continue
-        tols = be.tolerances[::2] if quick else be.tolerances
+        tols = be.tolerances[::every]
+        first(lambda: be.solve(scene, tol=tols[0]))
         for tol in tols:
             if log:
                 log(f"work-precision: {name} tol {tol:g}")
             try:
-                sol, wall = timed(lambda: be.solve(scene, tol=tol), repeats)
+                sol, wall = timed(lambda: be.solve(scene, tol=tol), repeats, None if each else False)
             except ConvergenceError as exc:
                 rows.append({"backend": name, "kind": "tol", "setting": tol, "error": None, "failed": str(exc)[:160]})
                 continue
             add(name, "tol", tol, sol, wall)
-        for n in (be.fixed[::2] if quick else be.fixed):
-            sol, wall = timed(lambda: be.solve(scene, n=n), repeats)
+        for n in be.fixed[::every]:
+            sol, wall = timed(lambda: be.solve(scene, n=n), repeats, None if each else False)
             add(f"{name} (fixed n)", "n", n, sol, wall)
     if peer:
-        for tol in (PEER_TOLS[::2] if quick else PEER_TOLS):
+        first(lambda: peer_solve(scene, PEER_TOLS[0]))
+        for tol in PEER_TOLS[::every]:
             try:
-                sol, wall = timed(lambda: peer_solve(scene, tol), repeats)
+                sol, wall = timed(lambda: peer_solve(scene, tol), repeats, None if each else False)
             except RuntimeError as exc:
-                rows.append({"backend": "peer: plain solve_bvp", "kind": "peer", "setting": tol, "error": None,
+                rows.append({"backend": PEER, "kind": "peer", "setting": tol, "error": None,
                              "failed": str(exc)[:160]})
                 continue
-            add("peer: plain solve_bvp", "peer", tol, sol, wall)
+            add(PEER, "peer", tol, sol, wall)
     return {"reference": ref_what, "reference_accuracy": ref_acc, "rows": rows}
 
 
-def time_to(rows, backend, target):
-    """Least median time of a backend's rows whose true error is ≤ target (None if none)."""
+def error_in(row, keys=None):
+    """A row's true error, worst over the quantities ``keys`` (None: every reported quantity)."""
+    if row.get("error") is None:
+        return None
+    return row["error"] if keys is None else max(row["true"][k] for k in keys)
+
+
+def time_to(rows, backend, target, keys=None):
+    """Least median time of a backend's rows whose true error in ``keys`` is ≤ target (None if none)."""
     t = [r["time_s"] for r in rows if r["backend"] == backend and r.get("error") is not None
-         and r["error"] <= target]
+         and error_in(r, keys) <= target]
     return min(t) if t else None
 
 
-def peer_ratios(rows, targets=(1e-8, 1e-11)):
-    """Per backend and target accuracy: its least time to reach it ÷ the peer's (interpolated
-    in log-log between the peer's settings when the peer has no exact hit)."""
-    peer = sorted([(r["error"], r["time_s"]) for r in rows if r["kind"] == "peer" and r.get("error")],
-                  key=lambda x: -x[0])
+def peer_ratios(rows, targets=RATIO_TARGETS, keys=None):
+    """Per backend (its ``--tol`` path) and target accuracy: its least time to a true error
+    ≤ target in the quantities ``keys`` (None: every reported quantity) ÷ the peer's least
+    time to the same, i.e. the peer at its best tol (the fastest of its settings that gets
+    there; no interpolation between settings)."""
     out = {}
     for target in targets:
-        pt = _interp_time(peer, target)
+        pt = time_to(rows, PEER, target, keys)
         for name in dict.fromkeys(r["backend"] for r in rows if r["kind"] == "tol"):
-            t = time_to(rows, name, target)
+            t = time_to(rows, name, target, keys)
             out.setdefault(name, {})[f"{target:g}"] = {"time_s": t, "peer_s": pt,
                                                         "ratio": None if (t is None or pt is None) else t / pt}
     return out
 
 
-def _interp_time(pts, target):
-    """Time at which the (error, time) curve reaches ``target`` (log-log interpolation)."""
-    if not pts:
-        return None
-    for (e1, t1), (e2, t2) in zip(pts, pts[1:]):
-        if e1 >= target >= e2 and e1 > e2:
-            w = (math.log(e1) - math.log(target)) / (math.log(e1) - math.log(e2))
-            return math.exp(math.log(t1) + w * (math.log(t2) - math.log(t1)))
-    hits = [t for e, t in pts if e <= target]
-    return min(hits) if hits else None
+def all_peer_ratios(rows, targets=RATIO_TARGETS):
+    """:func:`peer_ratios` for each quantity set of :data:`RATIO_QUANTITIES`: {set: {backend: {target: ...}}}."""
+    return {name: peer_ratios(rows, targets, keys) for name, keys in RATIO_QUANTITIES.items()}
 
 
 def effectivity_summary(rows):
@@ -209,24 +238,40 @@ def effectivity_summary(rows):
                 "in_1_10": float(np.mean((np.array(v) >= 1) & (np.array(v) <= 10)))} for b, v in out.items()}
 
 
-def scaling(backends=("fd", "fem"), Ns=(1e3, 1e4, 1e5, 1e6), dynamic_Ns=(1e3, 1e4, 1e5), repeats=1, log=None):
-    """Seconds per unknown against the number of cells, steady (fig3) and dynamic (fig5)."""
-    from .api import get_backend
+def unknowns(sol, n, regime):
+    """The number of unknowns of a solve at resolution ``n`` (the backend's own count when it gives one)."""
+    return int(sol.diagnostics.get("unknowns") or sol.resolution.get("unknowns")
+               or (2 * (n + 1) if regime == "steady" else n + 1))
+
+
+def scaling_scene(regime):
+    """The scene cost per unknown is measured on: fig3 (steady), fig5 with t_end = 1 (dynamic)."""
     from .scene import named_scene
+    return named_scene("fig3") if regime == "steady" else named_scene("fig5", t_end=1.0)
+
+
+def scaling(backends=("fd", "fem"), Ns=(1e3, 1e4, 1e5, 1e6), dynamic_Ns=(1e3, 1e4, 1e5), repeats=1, log=None,
+            warmup="each"):
+    """Seconds per unknown against the number of cells, steady (fig3) and dynamic (fig5), timed
+    in this process (:func:`timed`; ``warmup``: :data:`WARMUPS`, "backend" warming up at the
+    smallest N); memory per unknown is measured by ``edema-verify bench``
+    (:func:`edema_verify.bench.scaling_point`, a fresh process per size)."""
+    from .api import get_backend
     rows = []
-    for regime, ns, sc in (("steady", Ns, named_scene("fig3")), ("dynamic", dynamic_Ns, named_scene("fig5", t_end=1.0))):
+    for regime, ns in (("steady", Ns), ("dynamic", dynamic_Ns)):
+        sc = scaling_scene(regime)
         for name in backends:
             be = get_backend(name)
+            if warmup == "backend":
+                be.solve(sc, n=int(min(ns)))
             for N in ns:
                 n = int(N)
                 if log:
                     log(f"scaling: {name} {regime} N = {n}")
-                sol, wall = timed(lambda: be.solve(sc, n=n), repeats)
-                unknowns = sol.diagnostics.get("unknowns") or sol.resolution.get("unknowns") or \
-                    (2 * (n + 1) if regime == "steady" else n + 1)
-                rows.append({"backend": name, "regime": regime, "cells": n, "unknowns": int(unknowns),
-                             "time_s": wall, "per_unknown_s": wall / unknowns,
-                             "steps": sol.diagnostics.get("steps")})
+                sol, wall = timed(lambda: be.solve(sc, n=n), repeats, None if warmup == "each" else False)
+                k = unknowns(sol, n, regime)
+                rows.append({"backend": name, "regime": regime, "cells": n, "unknowns": k,
+                             "time_s": wall, "per_unknown_s": wall / k, "steps": sol.diagnostics.get("steps")})
     return rows
 
 

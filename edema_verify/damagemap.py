@@ -28,14 +28,13 @@ import csv
 import json
 import math
 import os
-import sys
 import time
 
 import numpy as np
 
 from .errors import ConvergenceError, NoSolution, ValidationError
 
-__all__ = ["parse_axis", "MapSpec", "run_map", "map_chunk", "COLUMNS", "MEASURES", "plot_map"]
+__all__ = ["parse_axis", "MapSpec", "square_spec", "run_map", "map_chunk", "COLUMNS", "MEASURES", "plot_map"]
 
 MEASURES = ("max_compressive_stress_r", "max_compressive_stress_t", "max_stretch_r", "max_stretch_t", "p0", "J0",
             "outflow")
@@ -120,6 +119,14 @@ class MapSpec:
 
     def scene_kwargs(self) -> dict:
         return dict(self._kw)
+
+
+def square_spec(base, n, rds, tol, backends):
+    """The report's map of ``base``: Γ̄ from 1e-2 to 1e2 and Lp̄_damaged from 1e-1 to 1e3, ``n``
+    log-spaced points each, × the damage radii ``rds``; spectral when among ``backends`` (else
+    the first of them), fd the fallback."""
+    return MapSpec(base, list(np.logspace(-2, 2, n)), list(np.logspace(-1, 3, n)), list(rds),
+                   backend="spectral" if "spectral" in backends else backends[0], tol=tol)
 
 
 def _scene_at(kw, g, lp, rd):
@@ -237,8 +244,11 @@ def _executor(scheduler, workers):
     return client.get_executor(), client.close, n, f"dask cluster at {scheduler} ({n} threads)"
 
 
-def run_map(spec: MapSpec, out, scheduler=None, workers=None, chunk=None, progress=True, executor=None):
-    """Run (or resume) the map into ``out``; returns a summary (points, outcomes, timings)."""
+def run_map(spec: MapSpec, out, scheduler=None, workers=None, chunk=None, progress=True, executor=None, units=None):
+    """Run (or resume) the map into ``out``; returns a summary (points, outcomes, timings).
+    ``progress``: True draws the map's own bar on stderr; a callable is called as
+    ``progress(points done, points)`` after each chunk; False is silent. ``units``: draw the
+    figures in SI (:func:`plot_map`)."""
     from concurrent.futures import FIRST_COMPLETED, wait
     out = os.path.abspath(out)
     manifest = spec.manifest()
@@ -276,7 +286,10 @@ def run_map(spec: MapSpec, out, scheduler=None, workers=None, chunk=None, progre
         close, nworkers, engine = (lambda: None), workers, engine_name(executor)
     kw = spec.scene_kwargs()
     done_pts = start_pts = len(pts) - sum(len(chunks[i]) for i in todo)
-    tty, shown = progress and sys.stderr.isatty(), -1
+    bar = None
+    if progress is True:
+        from .progress import ProgressBar
+        bar = ProgressBar("map", len(pts), "points", start=start_pts)
     try:
         pending, queue = {}, list(todo)
         while queue or pending:
@@ -290,28 +303,21 @@ def run_map(spec: MapSpec, out, scheduler=None, workers=None, chunk=None, progre
                 _write_rows(name(i), rows)
                 busy += secs
                 done_pts += len(rows)
-                if progress:
+                if bar is not None:
                     el = time.perf_counter() - t0
-                    rate = (done_pts - start_pts) / el if el > 0 else 0.0
-                    left = (len(pts) - done_pts) / rate if rate > 0 else float("nan")
-                    tenth = int(10 * done_pts / len(pts))
-                    line = (f"[map] [{'#' * int(30 * done_pts / len(pts)):<30}] {done_pts}/{len(pts)} points, "
-                            f"{rate:.0f} solves/s, about {left:.0f} s left")
-                    if tty:                                   # one line, redrawn
-                        print("\r" + line, end="", file=sys.stderr, flush=True)
-                    elif tenth > shown or done_pts == len(pts):   # a log: a line per tenth
-                        shown = tenth
-                        print(line, file=sys.stderr, flush=True)
+                    bar.update(done_pts, f"{(done_pts - start_pts) / el if el > 0 else 0.0:.0f} solves/s")
+                elif callable(progress):
+                    progress(done_pts, len(pts))
     finally:
         if own:
             close()
-    if progress and tty:
-        print(file=sys.stderr)
+        if bar is not None:
+            bar.close()
     wall = time.perf_counter() - t0
     rows = [r for i in range(len(chunks)) for r in _read_rows(name(i))]
     _write_rows(os.path.join(out, "map.csv"), rows)
     nc = _write_netcdf(spec, rows, os.path.join(out, "map.nc"))
-    figs = plot_map(spec, rows, out)
+    figs = plot_map(spec, rows, out, units)
     outcomes = {k: sum(r["outcome"] == k for r in rows) for k in OUTCOMES}
     computed = sum(len(chunks[i]) for i in todo)
     summary = {"points": len(rows), "outcomes": outcomes, "chunks": len(chunks), "chunk_size": size,
@@ -359,9 +365,10 @@ def _write_netcdf(spec, rows, path):
     return os.path.basename(path)
 
 
-def plot_map(spec, rows, out):
+def plot_map(spec, rows, out, units=None):
     """Per R_damage: the maximum compressive stress and the maximum stretch over (Γ̄, Lp̄_d), with
-    the thresholds (if given) as contours and the four regions shaded; no-solution points hatched."""
+    the thresholds (if given) as contours and the four regions shaded; no-solution points hatched.
+    ``units`` (a :class:`~edema_verify.scenefile.Units`): axes, stresses and R_damage in SI."""
     from .plots import plt as _plt, save
     plt = _plt()
     files = []
@@ -369,19 +376,28 @@ def plot_map(spec, rows, out):
     finite = np.isfinite(g)
     if finite.sum() < 2 or len(spec.lps) < 2:
         return files
-    G, L = np.meshgrid(g[finite], np.array(spec.lps), indexing="ij")
+    si = (lambda key, x: x) if units is None else units.value
+    G, L = np.meshgrid(si("gamma", g[finite]), si("Lp_damaged", np.array(spec.lps)), indexing="ij")
+    xlabel = r"$\bar\Gamma$" if units is None else units.label("gamma", "Γ")
+    ylabel = r"$\bar L_p$ damaged" if units is None else units.label("Lp_damaged", "Lp damaged")
     stress = np.fmax(_grid(spec, rows, "max_compressive_stress_r"), _grid(spec, rows, "max_compressive_stress_t"))
+    stress = si("max_compressive_stress_r", stress)
     stretch = np.fmax(_grid(spec, rows, "max_stretch_r"), _grid(spec, rows, "max_stretch_t"))
     outcome = _grid(spec, rows, "outcome")
-    th = spec.thresholds
+    th = dict(spec.thresholds)
+    if units is not None and "stress" in th:
+        th["stress"] = si("max_compressive_stress_r", th["stress"])
     for k, rd in enumerate(spec.rds):
         fig, axes = plt.subplots(1, 3 if th else 2, figsize=(15 if th else 10.5, 4.4))
         for ax in np.atleast_1d(axes):
             ax.grid(False)
+        rd_text = (f"R_d = {rd:g}" if units is None else
+                   f"R_d = {units.value('R_damage', rd):.3g} {units.unit('R_damage')}")
         for ax, Z, title in ((axes[0], stress, "max compressive stress"), (axes[1], stretch, "max stretch")):
             z = Z[finite, :, k]
             m = ax.pcolormesh(G, L, z, shading="nearest", cmap="viridis")
-            fig.colorbar(m, ax=ax)
+            fig.colorbar(m, ax=ax, label=(units.label("max_compressive_stress_r", title) if units is not None and
+                                          "stress" in title else title))
             bad = outcome[finite, :, k]
             for code, hatch, lab in ((1, "xx", "no steady state"), (2, "..", "failed")):
                 sel = bad == code
@@ -393,9 +409,9 @@ def plot_map(spec, rows, out):
                 ax.contour(G, L, z, levels=[th[name]], colors="w", linewidths=1.5)
             ax.set_xscale("log")
             ax.set_yscale("log")
-            ax.set_xlabel(r"$\bar\Gamma$")
-            ax.set_ylabel(r"$\bar L_p$ damaged")
-            ax.set_title(f"{title}, R_d = {rd:g}")
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(ylabel)
+            ax.set_title(f"{title}, {rd_text}")
             if np.any(bad > 0):
                 ax.legend(fontsize=7, loc="lower right")
         if th:
@@ -412,7 +428,7 @@ def plot_map(spec, rows, out):
                       fontsize=7, loc="lower right")
             ax.set_xscale("log")
             ax.set_yscale("log")
-            ax.set_xlabel(r"$\bar\Gamma$")
+            ax.set_xlabel(xlabel)
             ax.set_title(f"regions: stress > {th.get('stress', '∞')}, stretch > {th.get('stretch', '∞')}")
         fname = f"map_Rd_{rd:g}.png"
         save(fig, os.path.join(out, fname))

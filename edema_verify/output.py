@@ -15,7 +15,7 @@ import tempfile
 
 from .errors import ValidationError
 
-__all__ = ["atomic_directory", "MARKER", "check_replaceable"]
+__all__ = ["atomic_directory", "MARKER", "check_replaceable", "write_csv", "write_json"]
 
 #: the file that marks a directory as this suite's output (and so replaceable)
 MARKER = ".edema-verify-output"
@@ -44,6 +44,9 @@ def atomic_directory(out, prefix=".edema-"):
     parent = os.path.dirname(out) or "."
     os.makedirs(parent, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix=prefix, dir=parent)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)           # mkdtemp's 0700 would outlive the rename
     try:
         yield tmp
         with open(os.path.join(tmp, MARKER), "w") as fh:
@@ -55,3 +58,27 @@ def atomic_directory(out, prefix=".edema-"):
     finally:
         if os.path.exists(tmp):
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_csv(path, rows, fields=None):
+    """Rows (dicts) as a CSV file: JSON-safe values (:func:`~edema_verify.jsonio.jsonable`), nested
+    dicts and lists as their text, ``fields`` (default: every key, in first-seen order) as columns."""
+    import csv
+    from .jsonio import jsonable
+    rows = [jsonable(r) for r in rows]
+    fields = fields or list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (v if not isinstance(v, (dict, list)) else str(v)) for k, v in r.items()})
+    return path
+
+
+def write_json(path, obj):
+    """``obj`` as JSON (:func:`~edema_verify.jsonio.jsonable`: numpy to Python, ±inf as "inf"/"-inf")."""
+    import json
+    from .jsonio import jsonable
+    with open(path, "w") as fh:
+        json.dump(jsonable(obj), fh, indent=1)
+    return path

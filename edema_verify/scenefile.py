@@ -214,19 +214,97 @@ def resolve_scene(name=None, scene_file=None, settings=None) -> SceneSpec:
     return SceneSpec(Scene(**apply_settings(SCENES[name], settings or {})), None, name)
 
 
-#: the record's keys by physical dimension
-_LENGTH = ("R", "u", "f")
-_PRESSURE = ("p", "compressive_stress_r", "compressive_stress_t", "max_compressive_stress_r",
-             "max_compressive_stress_t")
+#: the physical dimension of every reported quantity and scene parameter that has one (anything else
+#: is unitless: J, strains, stretches); scene parameters under their Scene and map names
+_DIMENSION = {**dict.fromkeys(("R", "u", "f", "R_damage", "edges", "H"), "length"),
+              **dict.fromkeys(("p", "p0", "compressive_stress_r", "compressive_stress_t", "max_compressive_stress_r",
+                               "max_compressive_stress_t", "Y", "lam", "mu"), "pressure"),
+              **dict.fromkeys(("t", "t_ss", "t_end"), "time"), "outflow": "velocity",
+              **dict.fromkeys(("Lp", "Lp_damaged", "Lp_healthy"), "permeability"), "gamma": "conductance",
+              "fold": "pressure"}            # the map's Ȳ at a fold
+#: per dimension: the SI unit; and the unit figures and tables show instead, with its size in SI units
+_SI_UNIT = {"length": "m", "pressure": "Pa", "time": "s", "velocity": "m s^-1", "permeability": "Pa^-1 s^-1",
+            "conductance": "m Pa^-1 s^-1"}
+_SHOWN = {"length": ("mm", 1e-3)}
+HOURS_FROM = 2 * 3600.0      # s: a time span from this long on is shown in hours
+
+
+def _dimension(key):
+    return _DIMENSION.get(key[:-4] if key.endswith("_err") else key)
 
 
 class Units:
-    """SI output (``--units si``): p and stresses in Pa, lengths in m, times in s; strains,
-    stretches and J are unitless; the outflow −K ∂p/∂R at R = H in m s⁻¹ (scale K P/H = H/T).
-    ``--at`` is then taken in m and ``--times`` in s."""
+    """SI values of a scene given in SI units. ``--units si`` (:meth:`to_si`): p and stresses in
+    Pa, lengths in m, times in s; strains, stretches and J are unitless; the outflow −K ∂p/∂R at
+    R = H in m s⁻¹ (scale K P/H = H/T); ``--at`` is then taken in m and ``--times`` in s. The
+    report (:meth:`shown`, :meth:`label`, :meth:`columns`) shows lengths in mm, pressures and
+    stresses in Pa, times in s or h, and the scene's Lp and Γ in SI."""
 
     def __init__(self, scales: Scales):
         self.scales = scales
+
+    def si(self, key):
+        """(SI value of a dimensionless 1, SI unit) of a quantity or parameter (``<key>_err``: its
+        error); None: unitless."""
+        dim = _dimension(key)
+        if dim is None:
+            return None
+        L, P, T = self.scales.length, self.scales.pressure, self.scales.time
+        return {"length": L, "pressure": P, "time": T, "velocity": L / T, "permeability": 1.0 / (T * P),
+                "conductance": L / (T * P)}[dim], _SI_UNIT[dim]
+
+    def shown(self, key, span=None):
+        """(factor, unit) a report shows ``key`` in (dimensionless × factor = the value in unit):
+        lengths in mm, times in h when ``span`` (the largest dimensionless time shown) is ≥ 2 h,
+        else s; None: unitless."""
+        si = self.si(key)
+        if si is None:
+            return None
+        factor, unit = si
+        dim = _dimension(key)
+        if dim in _SHOWN:
+            unit, size = _SHOWN[dim]
+            factor /= size
+        elif dim == "time" and span is not None and span * factor >= HOURS_FROM:
+            unit, factor = "h", factor / 3600.0
+        return factor, unit
+
+    def value(self, key, x, span=None):
+        """``x`` (dimensionless; a number or an array) in the unit :meth:`shown` gives."""
+        sh = self.shown(key, span)
+        if sh is None or x is None:
+            return x
+        return np.asarray(x, dtype=float) * sh[0] if np.ndim(x) else float(x) * sh[0]
+
+    def unit(self, key, span=None):
+        """The unit :meth:`shown` gives, for display (``Pa⁻¹ s⁻¹``); "" when unitless."""
+        sh = self.shown(key, span)
+        return "" if sh is None else sh[1].replace("^-1", "⁻¹")
+
+    def label(self, key, text, span=None):
+        """An axis label or column head: ``text [unit]`` (``text`` alone when unitless)."""
+        u = self.unit(key, span)
+        return f"{text} [{u}]" if u else text
+
+    def columns(self, row: dict, keys=None, span=None, like=None) -> dict:
+        """``row`` with, beside each dimensional number (of ``keys``, default every key), its value
+        in the shown unit as an extra column ``<key>_<unit>`` (e.g. ``p_Pa``, ``R_damage_mm``);
+        ``like`` maps a column to the quantity it holds (e.g. ``{"fold_N32": "Y"}``)."""
+        out = dict(row)
+        like = like or {}
+        for k, v in row.items():
+            if isinstance(v, str) and v in ("inf", "-inf"):
+                v = float(v)
+            if (keys is not None and k not in keys) or isinstance(v, (bool, str, dict)) or v is None:
+                continue
+            q = like.get(k, k)
+            sh = self.shown(q, span)
+            if sh is not None:
+                try:
+                    out[f"{k}_{_slug(sh[1])}"] = self.value(q, v, span)
+                except (TypeError, ValueError):
+                    continue
+        return out
 
     def points(self, at_m):
         return None if at_m is None else np.asarray(at_m, dtype=float) / self.scales.length
@@ -235,25 +313,25 @@ class Units:
         return None if t_s is None else np.asarray(t_s, dtype=float) / self.scales.time
 
     def to_si(self, rec: dict) -> dict:
-        L, P, T = self.scales.length, self.scales.pressure, self.scales.time
+        """A :func:`~edema_verify.jsonio.solution_record` in SI units, with ``units`` and ``scales``."""
+        conv = lambda k, v: v if self.si(k) is None else np.asarray(v) * self.si(k)[0]
         out = dict(rec)
-        at = dict(rec["at"])
-        for k, v in at.items():
-            if k in _LENGTH:
-                at[k] = np.asarray(v) * L
-            elif k in _PRESSURE:
-                at[k] = np.asarray(v) * P
-        out["at"] = at
+        out["at"] = {k: conv(k, v) for k, v in rec["at"].items()}
         if "periphery" in rec:
-            out["periphery"] = {k: (v * P if k in _PRESSURE else v) for k, v in rec["periphery"].items()}
-        if "outflow" in rec:
-            out["outflow"] = rec["outflow"] * L / T
-        if "t" in rec:
-            out["t"] = np.asarray(rec["t"]) * T
-        if rec.get("t_ss") is not None:
-            out["t_ss"] = rec["t_ss"] * T
-        out["units"] = {"R": "m", "u": "m", "f": "m", "p": "Pa", "compressive_stress_r": "Pa",
-                        "compressive_stress_t": "Pa", "t": "s", "t_ss": "s", "outflow": "m s^-1",
-                        "J": "1", "strain_r": "1", "strain_t": "1", "max_stretch_r": "1", "max_stretch_t": "1"}
+            out["periphery"] = {k: float(conv(k, v)) for k, v in rec["periphery"].items()}
+        for k in ("outflow", "t", "t_ss"):
+            if rec.get(k) is not None:
+                out[k] = conv(k, rec[k])
+        out["units"] = {k: (self.si(k) or (None, "1"))[1] for k in
+                        ("R", "u", "f", "p", "compressive_stress_r", "compressive_stress_t", "t", "t_ss", "outflow",
+                         "J", "strain_r", "strain_t", "max_stretch_r", "max_stretch_t")}
+        L, P, T = self.scales.length, self.scales.pressure, self.scales.time
         out["scales"] = {"length": L, "pressure": P, "time": T}
         return out
+
+
+def _slug(unit):
+    """A column-name suffix for a unit: ``Pa^-1 s^-1`` → ``per_Pa_s``, ``m s^-1`` → ``m_per_s``."""
+    plain = [u for u in unit.split() if not u.endswith("^-1")]
+    inverse = [u[:-3] for u in unit.split() if u.endswith("^-1")]
+    return "_".join(plain + (["per"] + inverse if inverse else []))

@@ -36,13 +36,17 @@ SHAPES_QUICK = ((1.0, 0.2, 0.1), (30.0, 0.02, 0.1), (1.0, 0.5, None))
 PROBE = np.linspace(0.0, 1.0, 4001)
 
 
-def stress_cases(quick=False, kinematics=None):
+def stress_cases(quick=False, kinematics=None, every=1):
     """Case dicts: kinematics, Lp_damaged, Lp_healthy, gamma, Y, R_damage (``kinematics``: the
-    ones to sweep; default finite only when quick, both otherwise)."""
+    ones to sweep; default finite only when quick, both otherwise). ``every`` = k > 1: every
+    k-th case of the full grid, a systematic sample (k prime to the axes' lengths 2, 6, 5, 5,
+    e.g. 23: 14 cases holding every shape and both kinematics, each Lp̄ and Γ̄ at least twice)."""
+    quick = quick and every == 1
     lps, gs, shapes = (LP_QUICK, GAMMA_QUICK, SHAPES_QUICK) if quick else (LP_FULL, GAMMA_FULL, SHAPES_FULL)
     kins = tuple(kinematics) if kinematics else (("finite",) if quick else ("finite", "small"))
-    return [{"kinematics": k, "Lp_damaged": lp, "Lp_healthy": lp if lh is None else lh, "gamma": g, "Y": Y,
-             "R_damage": rd} for k, lp, g, (Y, rd, lh) in product(kins, lps, gs, shapes)]
+    cases = [{"kinematics": k, "Lp_damaged": lp, "Lp_healthy": lp if lh is None else lh, "gamma": g, "Y": Y,
+              "R_damage": rd} for k, lp, g, (Y, rd, lh) in product(kins, lps, gs, shapes)]
+    return cases[::every]
 
 
 def _scene(case):
@@ -190,17 +194,21 @@ def stress_scene(sc, backends, tol=TOL, budget=5.0, base=None):
     return rows
 
 
-def run_stress(executor=None, quick=False, backends=None, tol=TOL, progress=False, kinematics=None):
-    """Rows for every (case, backend); the sweep runs a case per task through ``executor.map``."""
+def run_stress(executor=None, quick=False, backends=None, tol=TOL, progress=False, kinematics=None, every=1):
+    """Rows for every (case, backend) of :func:`stress_cases` (``quick``, ``kinematics``, ``every``);
+    the sweep runs a case per task through ``executor.map``. ``progress``: True prints a line per
+    10 cases on stderr; a callable is called as ``progress(cases done, cases)`` after each case."""
     import sys
     from .api import backend_names
     backends = list(backends or backend_names())
-    cases = stress_cases(quick, kinematics)
+    cases = stress_cases(quick, kinematics, every)
     mapper = map if executor is None else executor.map
     out, t0 = [], time.perf_counter()
     for i, rows in enumerate(mapper(stress_case, cases, [backends] * len(cases), [tol] * len(cases))):
         out += rows
-        if progress and (i + 1) % 10 == 0:
+        if callable(progress):
+            progress(i + 1, len(cases))
+        elif progress and (i + 1) % 10 == 0:
             left = (time.perf_counter() - t0) / (i + 1) * (len(cases) - i - 1)
             print(f"[stress {time.perf_counter() - t0:6.1f} s] {i + 1}/{len(cases)} cases, about {left:.0f} s left",
                   file=sys.stderr, flush=True)
@@ -232,8 +240,9 @@ def summarise(rows):
     return out
 
 
-def stress_markdown(rows, summary):
-    """The sweep's summary and full table (also used by the report)."""
+def stress_markdown(rows, summary, units=None):
+    """The sweep's summary and full table (also used by the report); ``units`` (a
+    :class:`~edema_verify.scenefile.Units`): the scene parameters in SI."""
     L = ["| backend | verified | failed loudly | unsupported | silent wrong | unchecked | worst error | "
          "effectivity min / median / max (n; < 1; > 10) | total time [s] |",
          "|---|---|---|---|---|---|---|---|---|"]
@@ -243,15 +252,23 @@ def stress_markdown(rows, summary):
                                 f"({e['n']}; {e['below_1']}; {e['above_10']})")
         L.append(f"| {b} | {d['verified']} | {d['failed loudly']} | {d['unsupported']} | {d['silent wrong']} | "
                  f"{d['unchecked']} | {d['worst_error']:.1e} | {es} | {d['time_s']:.1f} |")
-    L += ["", "| kinematics | Lp̄ damaged | Lp̄ healthy | Γ̄ | Ȳ | R_d | backend | outcome | error (worst quantity) | "
+    params = (("Lp_damaged", "Lp̄ damaged", "Lp damaged"), ("Lp_healthy", "Lp̄ healthy", "Lp healthy"),
+              ("gamma", "Γ̄", "Γ"), ("Y", "Ȳ", "Y"), ("R_damage", "R_d", "R_d"))
+    if units is None:
+        head = [t for _, t, _ in params]
+        show = lambda k, v: v if isinstance(v, str) else format(v, "g")
+    else:
+        head = [units.label(k, t) for k, _, t in params]
+        show = lambda k, v: format(units.value(k, float(v)), ".4g")
+    L += ["", "| kinematics | " + " | ".join(head) + " | backend | outcome | error (worst quantity) | "
           "estimate | effectivity min / median | time [s] |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     f = lambda v, fmt=".1e": "—" if v is None else format(v, fmt)
     for r in rows:
         out = r["outcome"] + (f" **WRONG** ({', '.join(r.get('wrong_quantities', []))})" if r.get("wrong") else "")
         errs = f"{f(r.get('error'))} ({r['worst_quantity']})" if r.get("worst_quantity") else f(r.get("error"))
-        L.append(f"| {r['kinematics']} | {r['Lp_damaged']:g} | {r['Lp_healthy']:g} | {r['gamma']} | {r['Y']:g} | "
-                 f"{r['R_damage']:g} | {r['backend']} | {out} | {errs} | {f(r.get('estimate'))} | "
+        L.append(f"| {r['kinematics']} | " + " | ".join(show(k, r[k]) for k, _, _ in params) + f" | {r['backend']} | "
+                 f"{out} | {errs} | {f(r.get('estimate'))} | "
                  f"{f(r.get('effectivity_min'), '.2g')} / {f(r.get('effectivity_median'), '.2g')} | "
                  f"{f(r.get('time_s'), '.3f')} |")
     return "\n".join(L) + "\n"

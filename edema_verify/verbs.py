@@ -1,4 +1,4 @@
-"""The CLI's verbs (``solve``, ``report``, ``convergence``, ``compare``, ``stress``, ``backends``, ...).
+"""The CLI's verbs (``solve``, ``report``, ``bench``, ``convergence``, ``compare``, ``stress``, ``backends``, ...).
 
 Each verb is a thin layer over a module of the library, imported when the verb runs.
 Work longer than a few seconds reports progress on stderr.
@@ -44,6 +44,14 @@ def register(sub):
     r = _verb(sub, "report", "paper figures, comparisons, work-precision, claims verdicts", _report,
               out="edema-report", quick=True, backend=True)
     add_scene_arguments(r)
+    r.add_argument("--bench", metavar="DIR", help="show the heavy studies from a bench directory (edema-verify bench) "
+                                                  "instead of computing them")
+    b = _verb(sub, "bench", "the heavy studies: cost and memory per unknown to 1e6, full work-precision, stress "
+                            "and map runs (machine-readable; report --bench shows them)", _bench, out="edema-bench",
+              backend=True)
+    b.add_argument("--only", help="comma-separated studies to run (scaling, work_precision, stress, map; default "
+                                  "all); the others are kept from an existing DIR")
+    b.add_argument("--tiny", action="store_true", help="tiny sizes: a dry run of the pipeline in seconds (tests)")
     c = _verb(sub, "convergence", "observed orders on manufactured solutions", _convergence,
               out="edema-convergence", backend=True)
     c.add_argument("--case", "--scene", dest="case", action="append", help="manufactured case (default: all)")
@@ -90,7 +98,7 @@ def _report(args):
     from .jsonio import jsonable
     from .report import build_report
     spec = scene_from_args(args) if (args.scene or args.scene_file or args.set) else None
-    summary = build_report(args.out, quick=args.quick, spec=spec, backends=args.backend)
+    summary = build_report(args.out, quick=args.quick, spec=spec, backends=args.backend, bench=args.bench)
     if args.json:
         print(json.dumps(jsonable(summary)))
     else:
@@ -98,6 +106,19 @@ def _report(args):
               f"{len(summary['files'])} files; sections: {', '.join(summary['sections'])}")
         for c in summary.get("claims", []):
             print(f"  claim {c['claim']:>3}: {c['verdict']:<18} {c['measured']}")
+    return 0
+
+
+def _bench(args):
+    from .bench import parse_only, run_bench
+    from .jsonio import jsonable
+    index = run_bench(args.out, only=parse_only(args.only), backends=args.backend, tiny=args.tiny)
+    if args.json:
+        print(json.dumps(jsonable(index)))
+        return 0
+    print(f"bench written to {index['out']} in {index['wall_time_s']:.1f} s")
+    for name, e in index["studies"].items():
+        print(f"  {name:<15} {e['date']}  {e['wall_time_s']:8.1f} s  {', '.join(e['files'])}")
     return 0
 
 
@@ -286,7 +307,9 @@ def _map(args):
                  thresholds=_thresholds(args.thresholds, spec.scales))
     from .api import get_backend
     get_backend(args.backend).check(spec.scene)
-    summary = run_map(ms, args.out, scheduler=args.scheduler, workers=args.workers)
+    from .scenefile import Units
+    summary = run_map(ms, args.out, scheduler=args.scheduler, workers=args.workers,
+                      units=None if spec.scales is None else Units(spec.scales))
     if args.json:
         print(json.dumps(jsonable(summary)))
     else:

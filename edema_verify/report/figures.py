@@ -8,8 +8,25 @@ from ..plots import plt as _plt, save as _save
 R_PLOT = np.linspace(0.0, 1.0, 801)
 
 
-def fig3(data, path, title, damage=0.2):
+def _axes_units(units):
+    """(R values to plot, x label, y-scale of a quantity, its unit suffix) for SI or dimensionless figures."""
+    if units is None:
+        return R_PLOT, "$R$", (lambda k: 1.0), (lambda k: "")
+    f = lambda k: (units.shown(k) or (1.0, ""))[0]
+    u = lambda k: f" [{units.unit(k)}]" if units.unit(k) else ""
+    return R_PLOT * f("R"), units.label("R", "R"), f, u
+
+
+def _gamma_label(g, units, prefix=""):
+    if units is None:
+        return rf"{prefix}$\bar\Gamma={g:g}$"
+    return f"{prefix}Γ = {units.value('gamma', float(g)):.3g} {units.unit('gamma')}"
+
+
+def fig3(data, path, title, damage=0.2, units=None):
+    """The Fig 3 layout: J, strains, p, compressive stresses against R; ``units``: in SI (R in mm, Pa)."""
     plt = _plt()
+    R, xlabel, scale, unit = _axes_units(units)
     panels = [("J", "dilation $J$"), ("strain_r", "radial strain $f'-1$"),
               ("strain_t", "circumferential strain $f/R-1$"), ("p", "pore pressure $p$"),
               ("compressive_stress_r", r"$-\mathbf{e}_r\cdot\boldsymbol{\sigma}\cdot\mathbf{e}_r$"),
@@ -18,34 +35,38 @@ def fig3(data, path, title, damage=0.2):
     cmap = plt.get_cmap("viridis")
     for ax, (key, label) in zip(axes.ravel(), panels):
         for j, d in enumerate(data):
-            ax.plot(R_PLOT, d["fields"][key], color=cmap(j / max(1, len(data) - 1)),
-                    label=rf"$\bar\Gamma={d['gamma']:g}$")
+            ax.plot(R, np.asarray(d["fields"][key]) * scale(key), color=cmap(j / max(1, len(data) - 1)),
+                    label=_gamma_label(d["gamma"], units))
         if damage:
-            ax.axvspan(0, damage, color="0.85", zorder=0)
+            ax.axvspan(0, damage * scale("R"), color="0.85", zorder=0)
         if key.startswith("compressive"):
             lo, hi = ax.get_ylim()
             ax.axhspan(0, max(hi, 0), color="#cfe3f5", zorder=-1)
             ax.axhspan(min(lo, 0), 0, color="#f0dcc4", zorder=-1)
             ax.set_ylim(lo, hi)
-        ax.set_xlabel("$R$")
-        ax.set_title(label)
-        ax.set_xlim(0, 1)
+        ax.set_xlabel(xlabel)
+        ax.set_title(label + unit(key))
+        ax.set_xlim(0, R[-1])
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(title)
     _save(fig, path, 110)
 
 
-def fig4(rows, path, title="Fig 4: periphery maxima against $\\bar\\Gamma$", ylabel="max compressive stress, $0.2<R\\leq 1$"):
+def fig4(rows, path, title="Fig 4: periphery maxima against $\\bar\\Gamma$", ylabel="max compressive stress, $0.2<R\\leq 1$",
+         units=None):
+    """Periphery maxima against Γ̄; ``units``: Γ in m Pa⁻¹ s⁻¹ and stresses in Pa."""
     plt = _plt()
-    g = [r["gamma"] for r in rows]
+    g = np.array([r["gamma"] for r in rows], dtype=float)
+    ps = 1.0 if units is None else units.shown("max_compressive_stress_r")[0]
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.semilogx(g, [r["max_compressive_stress_r"] for r in rows], "k-", label="max radial compressive stress")
-    ax.semilogx(g, [r["max_compressive_stress_t"] for r in rows], "k:", label="max hoop compressive stress")
-    ax.set_xlabel(r"$\bar\Gamma$")
-    ax.set_ylabel(ylabel)
+    x = g if units is None else units.value("gamma", g)
+    ax.semilogx(x, [r["max_compressive_stress_r"] * ps for r in rows], "k-", label="max radial compressive stress")
+    ax.semilogx(x, [r["max_compressive_stress_t"] * ps for r in rows], "k:", label="max hoop compressive stress")
+    ax.set_xlabel(r"$\bar\Gamma$" if units is None else units.label("gamma", "Γ"))
+    ax.set_ylabel(ylabel if units is None else ylabel + " [Pa]")
     ax2 = ax.twinx()
-    ax2.semilogx(g, [r["max_stretch_r"] for r in rows], "b--", label="max radial stretch")
-    ax2.semilogx(g, [r["max_stretch_t"] for r in rows], "b-.", label="max circumferential stretch")
+    ax2.semilogx(x, [r["max_stretch_r"] for r in rows], "b--", label="max radial stretch")
+    ax2.semilogx(x, [r["max_stretch_t"] for r in rows], "b-.", label="max circumferential stretch")
     ax2.set_ylabel("max stretch", color="b")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
@@ -54,8 +75,10 @@ def fig4(rows, path, title="Fig 4: periphery maxima against $\\bar\\Gamma$", yla
     _save(fig, path, 110)
 
 
-def fig7(fin, small, path, damage=0.2):
+def fig7(fin, small, path, damage=0.2, units=None):
+    """Stretches and compressive stresses, finite (solid) against small strain (dashed); ``units``: in SI."""
     plt = _plt()
+    R, xlabel, scale, unit = _axes_units(units)
     panels = [("stretch_r", "radial stretch"), ("stretch_t", "circumferential stretch"),
               ("compressive_stress_r", "radial compressive stress"),
               ("compressive_stress_t", "circumferential compressive stress")]
@@ -64,12 +87,14 @@ def fig7(fin, small, path, damage=0.2):
     for ax, (key, label) in zip(axes.ravel(), panels):
         for j, (a, b) in enumerate(zip(fin, small)):
             c = cmap(j / max(1, len(fin) - 1))
-            ax.plot(R_PLOT, a["fields"][key], "-", color=c, label=rf"finite, $\bar\Gamma={a['gamma']:g}$")
-            ax.plot(R_PLOT, b["fields"][key], "--", color=c, label=rf"small, $\bar\Gamma={b['gamma']:g}$")
+            ax.plot(R, np.asarray(a["fields"][key]) * scale(key), "-", color=c,
+                    label=_gamma_label(a["gamma"], units, "finite, "))
+            ax.plot(R, np.asarray(b["fields"][key]) * scale(key), "--", color=c,
+                    label=_gamma_label(b["gamma"], units, "small, "))
         if damage:
-            ax.axvspan(0, damage, color="0.85", zorder=0)
-        ax.set_xlabel("$R$")
-        ax.set_title(label)
+            ax.axvspan(0, damage * scale("R"), color="0.85", zorder=0)
+        ax.set_xlabel(xlabel)
+        ax.set_title(label + unit(key))
     axes[0, 0].legend(fontsize=7)
     fig.suptitle("Fig 7: finite (solid) against small-strain (dashed) models")
     _save(fig, path, 110)
@@ -141,8 +166,9 @@ DYN_SETTINGS = {"fd": [100, 200, 400, 800, 1600, 3200], "fem-p1": [50, 100, 200,
                 "fem": [12, 25, 50, 100, 200, 400]}
 
 
-def work_precision_plot(rows, path, title):
-    """Error (worst over every reported quantity) against run time, one curve per backend and kind."""
+def work_precision_plot(rows, path, title, timing="median of repeats, warm-up excluded",
+                        ylabel="true relative error, worst over every reported quantity"):
+    """Error against run time, one curve per backend and kind; ``timing`` says how the times were taken."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 5.2))
     for name in dict.fromkeys(r["backend"] for r in rows):
@@ -152,8 +178,8 @@ def work_precision_plot(rows, path, title):
             t, e = zip(*pts)
             style = "k--" if name.startswith("peer") else "o-"
             ax.loglog(t, e, style, marker="s" if name.startswith("peer") else "o", label=name)
-    ax.set_xlabel("run time [s] (median of repeats, warm-up excluded)")
-    ax.set_ylabel("true relative error, worst over every reported quantity")
+    ax.set_xlabel(f"run time [s] ({timing})")
+    ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
@@ -161,18 +187,32 @@ def work_precision_plot(rows, path, title):
 
 
 def scaling_plot(rows, path):
-    """Seconds per unknown against cells, steady and dynamic."""
+    """Seconds per unknown against cells, steady and dynamic; beside it the peak memory per unknown
+    when the rows carry it (open markers: upper bounds)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4.8))
+    mem = all("memory_bytes" in r for r in rows)
+    fig, axes = plt.subplots(1, 2 if mem else 1, figsize=(12.5 if mem else 7, 4.8), squeeze=False)
+    ax, axm = axes[0, 0], (axes[0, 1] if mem else None)
     for (name, regime) in dict.fromkeys((r["backend"], r["regime"]) for r in rows):
-        pts = sorted((r["cells"], r["per_unknown_s"]) for r in rows if r["backend"] == name and r["regime"] == regime)
-        n, t = zip(*pts)
-        ax.loglog(n, t, "o-" if regime == "steady" else "s--", label=f"{name} {regime}")
+        sel = sorted((r for r in rows if r["backend"] == name and r["regime"] == regime), key=lambda r: r["cells"])
+        style = "o-" if regime == "steady" else "s--"
+        line, = ax.loglog([r["cells"] for r in sel], [r["per_unknown_s"] for r in sel], style, label=f"{name} {regime}")
+        if mem:
+            n, b = [r["cells"] for r in sel], [r["memory_per_unknown_bytes"] for r in sel]
+            axm.loglog(n, b, style, color=line.get_color(), mfc="none", label=f"{name} {regime}")
+            axm.loglog([x for x, r in zip(n, sel) if not r["memory_bound"]],
+                       [y for y, r in zip(b, sel) if not r["memory_bound"]], style[0], color=line.get_color())
     ax.set_xlabel("cells (elements)")
     ax.set_ylabel("run time per unknown [s]")
     ax.set_title("cost per unknown (flat = linear scaling)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
+    if mem:
+        axm.set_xlabel("cells (elements)")
+        axm.set_ylabel("peak memory of the solve per unknown [bytes]")
+        axm.set_title("memory per unknown (fresh process per size; open: upper bound)")
+        axm.grid(True, which="both", alpha=0.3)
+        axm.legend(fontsize=8)
     _save(fig, path, 110)
 
 

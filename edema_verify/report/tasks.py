@@ -6,7 +6,8 @@ import numpy as np
 from ..scene import Scene, named_scene
 from .figures import R_PLOT
 
-__all__ = ["profile_task", "periphery_task", "dyn_task", "claims_task", "tss_task", "fold_free_periphery"]
+__all__ = ["profile_task", "periphery_task", "dyn_task", "claims_task", "tss_task", "fold_free_periphery",
+           "convergence_task", "conv_figure", "fold_task"]
 
 
 def profile_task(scene: Scene, backend="collocation", tol=1e-9):
@@ -80,3 +81,31 @@ def fold_free_periphery(scene: Scene, tol=1e-6):
         return solve(scene, "fd", tol=tol).periphery()
     except ConvergenceError:
         return None
+
+
+def convergence_task(backends, case, out):
+    """The convergence studies of ``backends`` on one manufactured case (by name), each with its
+    figure written into the folder ``out`` as :func:`conv_figure`: one task per case, so a worker
+    builds each case's sympy forcing once, and the figures are drawn in parallel too."""
+    import os
+    import warnings
+    from ..plots import convergence_plot
+    from ..studies import convergence_study
+    warnings.simplefilter("ignore")
+    studies = []
+    for b in backends:
+        st = convergence_study(b, case)
+        convergence_plot(st, os.path.join(out, conv_figure(b, case)))
+        studies.append(st)
+    return studies
+
+
+def conv_figure(backend, tag):
+    """The file name of a convergence figure."""
+    return f"conv_{backend.replace(':', '_')}_{tag}.png"
+
+
+def fold_task(scene: Scene, N):
+    """The finite-strain branch of a scene in Ȳ, continued to its fold (spectral, N points per piece)."""
+    from ..fold import locate_fold
+    return locate_fold(scene, N=N, ds0=0.01)

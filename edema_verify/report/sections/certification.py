@@ -14,13 +14,15 @@ class Certification(Section):
     title = "Certified outputs: per-quantity error, estimate and effectivity"
     needs = "the work-precision runs (steady scenes)"
     cost = (0.1, 0.1)
+    #: the --tol rows shown
+    sizes = {"quick": {"tols": (1e-6, 1e-8)}, "default": {"tols": TOLS}}
 
     regime = "steady"
 
     def build(self, ctx):
         wp = ctx.data.get("work_precision", {})
         md, rows_out = [], []
-        tols = [t for t in TOLS if not ctx.quick or t >= 1e-8]
+        tols = self.size(ctx)["tols"]
         for key, d in wp.items():
             md += [f"### {key}", "", "Each cell: true error / estimate / effectivity (— where the true error is below "
                    "100× the reference's error or 1e-12: no effectivity).", "",
@@ -43,7 +45,11 @@ class DynamicCertification(Section):
     name = "dynamic_certification"
     title = "Dynamic --tol against the Laplace reference"
     needs = "dynamic backends (fig5, constant Lp̄, Γ̄ = ∞: the Laplace-space reference)"
-    cost = (15.0, 45.0)
+    cost = (6.0, 11.0)
+    #: tols: the --tol rows; every: every k-th of each backend's fixed dynamic grids (paper report);
+    #: repeats: timed runs per fixed grid (one warm-up per backend); rtols: the integrator-tolerance table
+    sizes = {"quick": {"tols": (1e-4,), "every": 3, "repeats": 1, "rtols": (1e-4, 1e-8)},
+             "default": {"tols": (1e-4, 1e-6), "every": 3, "repeats": 1, "rtols": (1e-4, 1e-7, 1e-10)}}
 
     regime = "dynamic"
 
@@ -55,8 +61,8 @@ class DynamicCertification(Section):
     def build(self, ctx):
         from ...benchmarks import dynamic_certification
         Lp = 1.0 if ctx.paper else ctx.scene.Lp[0]
-        tols = (1e-4, 1e-6) if ctx.quick else (1e-4, 1e-5, 1e-6, 1e-7)
-        rows = dynamic_certification([b for b in ctx.backends], tols, Lp=Lp, log=ctx.log)
+        size = self.size(ctx)
+        rows = dynamic_certification([b for b in ctx.backends], size["tols"], Lp=Lp, log=ctx.log)
         md = ["fig5 (Lp̄ = %g, Γ̄ = ∞, t_end = 1), times 1e-3, 1e-2, 0.1, 1. True errors: p over r ∈ [0, 0.95] (Talbot "
               "inversion), e(0, t), t_ss; estimates: the certified p and J fields (over all r, so ≥ the error anywhere) "
               "and t_ss." % Lp, "",
@@ -72,10 +78,10 @@ class DynamicCertification(Section):
         ctx.data["dynamic_certification"] = rows
         part = Part("\n".join(md), tables=[(ctx.csv("dynamic_certification.csv", rows), "dynamic --tol rows")])
         if ctx.paper:
-            self._fixed(ctx, part)
+            self._fixed(ctx, part, size)
         return part
 
-    def _fixed(self, ctx, part):
+    def _fixed(self, ctx, part, size):
         """Fixed-grid work-precision (rtol 1e-10: space dominates) and the integrator-tolerance table."""
         import numpy as np
         from ...api import get_backend
@@ -93,20 +99,25 @@ class DynamicCertification(Section):
             be = get_backend(name)
             if ("small", "dynamic") not in be.serves:
                 continue
-            for n in (be.dynamic_settings[::2] if ctx.quick else be.dynamic_settings):
-                sol, wall = timed(lambda: be.solve(sc, n=n, rtol=1e-10), ctx.repeats)
+            grids = be.dynamic_settings[::size["every"]]
+            be.solve(sc, n=grids[0], rtol=1e-10)              # the backend's one warm-up
+            for n in grids:
+                sol, wall = timed(lambda: be.solve(sc, n=n, rtol=1e-10), size["repeats"], warmup=False)
                 p, e = sol.centre(t)
                 err = max(float(np.max(np.abs(p - pe) / np.abs(pe))), float(np.max(np.abs(e - ee) / np.abs(ee))))
                 rows.append({"backend": name, "n": n, "error": err, "time_s": wall, "setup_s": sol.setup_time,
                              "solve_s": sol.solve_time, "steps": sol.steps})
-        work_precision_plot(rows, ctx.path("wp_dynamic.png"), "fig5 dynamics: p(0,t), e(0,t) against Laplace")
+        work_precision_plot(rows, ctx.path("wp_dynamic.png"), "fig5 dynamics: p(0,t), e(0,t) against Laplace",
+                            timing=f"{size['repeats']} run(s) after one warm-up per backend",
+                            ylabel="worst relative error of p(0, t), e(0, t), t = 1e-3 … 1")
         part.figures.append(("wp_dynamic.png", "dynamic work-precision at fixed grids, rtol 1e-10"))
         part.tables.append((ctx.csv("wp_dynamic.csv", rows), "dynamic work-precision rows"))
-        md = ["", "Fixed grids at rtol 1e-10 (space dominates): worst relative error of p(0, t), e(0, t) at "
-              "t = 1e-3 … 1 against the Laplace reference.", "",
+        md = ["", f"Fixed grids at rtol 1e-10 (space dominates; one grid in {size['every']} of each backend's list, "
+              f"one warm-up solve per backend, then each grid timed {size['repeats']}×): worst relative error of "
+              "p(0, t), e(0, t) at t = 1e-3 … 1 against the Laplace reference.", "",
               "| backend | n | error | time [s] | BDF steps |", "|---|---|---|---|---|"]
         md += [f"| {r['backend']} | {r['n']} | {r['error']:.2e} | {r['time_s']:.3f} | {r['steps']} |" for r in rows]
-        rtols = (1e-4, 1e-6, 1e-8) if ctx.quick else (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+        rtols = size["rtols"]
         md += ["", "Integrator tolerance on a fixed grid (manufactured `dynamic-robin-jump`): time error against the "
                "same grid at rtol 1e-12; total error against the manufactured solution.", "",
                "| backend | rtol | time error | total error | time [s] | BDF steps |", "|---|---|---|---|---|---|"]

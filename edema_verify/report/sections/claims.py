@@ -45,7 +45,9 @@ class Claims(Section):
     name = "claims"
     title = "Claims of the paper"
     needs = "the paper report (the claims are about the paper's scenes)"
-    cost = (1.5, 2.0)
+    cost = (1.5, 2.5)
+    #: stiff: every k-th of the 18 stiff cases of claim 1; H: tissue sizes of claim 8 (1 … 100 mm)
+    sizes = {"quick": {"stiff": 3, "H": 5}, "default": {"stiff": 1, "H": 9}}
 
     paper_only = "the claims are the paper's (run the report without a scene)"
 
@@ -57,7 +59,8 @@ class Claims(Section):
         lp_rows = ctx.map(claims_task, ["lp"] * 6, [1e-4, 1e-3, 1e-2, 1e2, 1e3, 1e4])
         g_rows = ctx.map(claims_task, ["gamma"] * 5, [1.0, 1e2, 1e4, 1e6, 1e8])
         stiff = [(Lp, G, Y) for Lp in (1e-6, 1e4, 1e6) for G in (0.0, 1.0, math.inf) for Y in (1.0, 3.0)]
-        stiff_rows = ctx.map(claims_task, ["stiff"] * len(stiff), stiff[::3] if ctx.quick else stiff)
+        stiff = stiff[::self.size(ctx)["stiff"]]
+        stiff_rows = ctx.map(claims_task, ["stiff"] * len(stiff), stiff)
         rows = []
         maxp = max(max(r["max_p_minus_Y"] for r in stiff_rows), max(max(d["fields"]["p"]) - 1.0 for d in fin + small))
         minp = min(min(r["min_p"] for r in stiff_rows), min(min(d["fields"]["p"]) for d in fin + small))
@@ -94,7 +97,7 @@ class Claims(Section):
         smax = max(max(np.max(np.abs(d["fields"]["strain_r"])), np.max(np.abs(d["fields"]["strain_t"]))) for d in fin)
         rows.append(C.claim7(smax, max(diffs)))
         # claim 8: tissue size
-        Hs = list(np.logspace(-3, -1, 5 if ctx.quick else 9))
+        Hs = list(np.logspace(-3, -1, self.size(ctx)["H"]))
         per = ctx.map(fold_free_periphery, claim8_scenes(Hs))
         c8 = [{"H_m": H, **p} for H, p in zip(Hs, per) if p is not None]
         rows.append(C.claim8([r["H_m"] for r in c8], [r["max_compressive_stress_r"] for r in c8],

@@ -26,10 +26,8 @@ class Comparison(Section):
     regime, regime_note = "steady", "see the dynamic comparison"
 
     def build(self, ctx):
-        from ...scene import named_scene
-        cases = ([("fig3 finite, Γ̄=1", named_scene("fig3")), ("fig3 small strain, Γ̄=∞",
-                                                                named_scene("fig3", kinematics="small", gamma="inf"))]
-                 if ctx.paper else [(ctx.spec.label, ctx.scene)])
+        from ...benchmarks import paper_steady_cases
+        cases = ([(label, sc) for label, _, sc in paper_steady_cases()] if ctx.paper else [(ctx.spec.label, ctx.scene)])
         rows, notes = [], []
         for label, sc in cases:
             r, n = _steady_table(ctx, sc, label, 1e-8)
@@ -55,6 +53,8 @@ class DynamicComparison(Section):
     title = "Dynamic comparison (fd against fem, and the Laplace reference)"
     needs = "a dynamic scene (the paper report: fig5 and a layered Robin scene)"
     cost = (1.5, 3.0)
+    #: fd cells and fem P2 elements of the compared solves (rtol 1e-10)
+    sizes = {"quick": {"fd": 800, "fem": 100}, "default": {"fd": 3200, "fem": 200}}
 
     regime = "dynamic"
 
@@ -70,7 +70,7 @@ class DynamicComparison(Section):
         else:
             scenes = [(ctx.spec.label, ctx.scene)]
         rows = []
-        n_fd, n_fem = (800, 100) if ctx.quick else (3200, 200)
+        n_fd, n_fem = self.size(ctx)["fd"], self.size(ctx)["fem"]
         for label, sc in scenes:
             times = DYN_TIMES * sc.t_end
             R = np.linspace(0, 1, 401)

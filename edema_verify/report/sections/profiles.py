@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from ..core import Part, Section
-from ..figures import fig3, fig7
+from ..figures import R_PLOT, fig3, fig7
 from ..tasks import profile_task
 
 GAMMAS = [0.01, 0.1, 1.0, 10.0, 100.0]
@@ -32,14 +32,22 @@ class Profiles(Section):
             return Part(md, figures=[("fig3.png", "Fig 3: dilation, strains, pore pressure and compressive stresses "
                                                   "for Γ̄ = 0.01 … 100 (finite strain)")], data={"gammas": GAMMAS})
         sc = ctx.scene
+        units = ctx.units
         backend = _profile_backend(ctx)
         d = profile_task(sc, backend, 1e-8)
-        fig3([d], ctx.path("profiles.png"), f"{ctx.spec.label}: {sc.kinematics} strain", damage=_damage(sc))
+        fig3([d], ctx.path("profiles.png"), f"{ctx.spec.label}: {sc.kinematics} strain", damage=_damage(sc),
+             units=units)
         ctx.data["profile"] = d
-        per = "; ".join(f"{k} = {v:.6g}" for k, v in d["periphery"].items())
+        per = "; ".join(f"{k} = {ctx.show(k, v)}" for k, v in d["periphery"].items())
+        rows = [{"R": r, **{k: v[i] for k, v in d["fields"].items()}} for i, r in enumerate(R_PLOT)]
+        if units is not None:
+            rows = [units.columns(r) for r in rows]
         return Part(f"{backend} at tol 1e-8 (certified ≤ {d['estimate']:.1e} in every quantity). "
-                    f"p(0) = {d['p0']:.6g}, p(1) = {d['p1']:.6g}; periphery maxima: {per}.",
-                    figures=[("profiles.png", f"{ctx.spec.label}: profiles in the Fig 3 layout")])
+                    f"p(0) = {ctx.show('p', d['p0'])}, p(1) = {ctx.show('p', d['p1'])}; periphery maxima: {per}.",
+                    figures=[("profiles.png", f"{ctx.spec.label}: profiles in the Fig 3 layout"
+                              + (" (R in mm, pressure and stresses in Pa)" if units else ""))],
+                    tables=[(ctx.csv("profiles.csv", rows), "the plotted profiles"
+                             + (" (dimensionless, and in SI: *_mm, *_Pa)" if units else ""))])
 
 
 def _profile_backend(ctx):
@@ -72,9 +80,10 @@ class SmallStrainCounterpart(Section):
         sc = ctx.scene
         a = ctx.data.get("profile") or profile_task(sc, _profile_backend(ctx), 1e-8)
         b = profile_task(sc.replace(kinematics="small"), _profile_backend(ctx), 1e-8)
-        fig7([a], [b], ctx.path("fig7_scene.png"), damage=_damage(sc))
+        fig7([a], [b], ctx.path("fig7_scene.png"), damage=_damage(sc), units=ctx.units)
         import numpy as np
         diffs = {k: float(np.max(np.abs(np.array(a["fields"][k]) - np.array(b["fields"][k]))))
                  for k in ("stretch_r", "stretch_t", "compressive_stress_r", "compressive_stress_t")}
-        md = "Largest difference finite − small strain: " + ", ".join(f"{k} {v:.3g}" for k, v in diffs.items()) + "."
+        md = ("Largest difference finite − small strain: "
+              + ", ".join(f"{k} {ctx.show(k, v, '.3g')}" for k, v in diffs.items()) + ".")
         return Part(md, figures=[("fig7_scene.png", f"{ctx.spec.label}: finite (solid) against small strain (dashed)")])

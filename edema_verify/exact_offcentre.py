@@ -62,6 +62,7 @@ import numpy as np
 from scipy import special
 
 from .errors import ConvergenceError, ValidationError
+from .scene import _finite as _num          # a real number, not NaN (±inf allowed)
 
 __all__ = ["ExactOffCentre"]
 
@@ -425,14 +426,6 @@ def _axis_frame(rho, z):
 _KEYS = ("p", "dp_drho", "dp_dz", "u_rho", "u_z", "du_rho_drho", "du_rho_dz", "du_z_drho", "du_z_dz", "hoop")
 
 
-def _num(name, v):
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise ValidationError(f"{name} must be a real number, got {v!r}") from None
-    if math.isnan(x):
-        raise ValidationError(f"{name} must be a number, got NaN")
-    return x
 
 
 class ExactOffCentre:

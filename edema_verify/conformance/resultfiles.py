@@ -198,6 +198,21 @@ def _csv(path):
     return scene, keys.get("solver", ""), out
 
 
+def _axis(values, where, name, hi, hi_text):
+    """A JSON coordinate list (R or t): non-empty, finite, within [0, hi]; the first bad row named."""
+    a = _numbers(values, where, f"key {name!r}")
+    if a.ndim != 1 or a.size == 0:
+        raise Malformed(f"{where}: key {name!r} must be a non-empty list of numbers, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        (i,), v = _first_bad(a)
+        raise Malformed(f"{where}: {v} in {name} at row {i}")
+    out = (a < 0) | (a > hi)
+    if np.any(out):
+        i = int(np.argmax(out))
+        raise Malformed(f"{where}: {name} = {float(a[i])!r} at row {i} outside [0, {hi_text}]")
+    return a
+
+
 def _numbers(value, where, what):
     """A JSON number list (or list of lists) as a float array; anything else (strings, booleans,
     objects, ragged lists) is refused."""
@@ -262,28 +277,12 @@ def _json(path):
         res = e["resolution"]
         if isinstance(res, bool) or not isinstance(res, int) or res < 1:
             raise Malformed(f"{where}: key 'resolution' must be an integer >= 1, got {str(res)[:40]}")
-        R = _numbers(e["R"], where, "key 'R'")
-        if R.ndim != 1 or R.size == 0:
-            raise Malformed(f"{where}: key 'R' must be a non-empty list of numbers, got shape {R.shape}")
-        if not np.all(np.isfinite(R)):
-            (i,), v = _first_bad(R)
-            raise Malformed(f"{where}: {v} in R at row {i}")
-        if np.any((R < 0) | (R > 1)):
-            i = int(np.argmax((R < 0) | (R > 1)))
-            raise Malformed(f"{where}: R = {float(R[i])!r} at row {i} outside [0, 1]")
+        R = _axis(e["R"], where, "R", 1.0, "1")
         t = None
         if dynamic:
             if "t" not in e:
                 raise Malformed(f"{where}: key 't' missing (dynamic scene)")
-            t = _numbers(e["t"], where, "key 't'")
-            if t.ndim != 1 or t.size == 0:
-                raise Malformed(f"{where}: key 't' must be a non-empty list of numbers, got shape {t.shape}")
-            if not np.all(np.isfinite(t)):
-                (i,), v = _first_bad(t)
-                raise Malformed(f"{where}: {v} in t at row {i}")
-            if np.any((t < 0) | (t > scene.t_end)):
-                i = int(np.argmax((t < 0) | (t > scene.t_end)))
-                raise Malformed(f"{where}: t = {float(t[i])!r} at row {i} outside [0, t_end = {scene.t_end!r}]")
+            t = _axis(e["t"], where, "t", scene.t_end, f"t_end = {scene.t_end!r}")
         if not isinstance(e["fields"], dict):
             raise Malformed(f"{where}: key 'fields' must be an object of field: values")
         bad = [k for k in e["fields"] if k not in AT_KEYS]

@@ -979,11 +979,17 @@ class ExactOffCentre:
         G[..., 2, 2] = e["du_z_dz"]
         return {"p": e["p"], "grad_p": grad_p, "u": u, "grad_u": G}
 
-    def outflow(self) -> float:
-        """∫_{r=1} −∂p/∂r dS (= Γ ∫ p dS for finite Γ), by Gauss–Legendre quadrature in cos θ."""
+    def total_outflow(self) -> float:
+        """∫_{r=1} −∂p/∂r dS over the whole sphere (= Γ ∫ p dS for finite Γ), by Gauss–Legendre
+        quadrature in cos θ."""
         if self._trivial:
             return 0.0
         t, w = self._t, self._w
         s = np.sqrt(1 - t * t)
         e = self.eval(s, t)
         return float(-2.0 * math.pi * np.sum(w * (s * e["dp_drho"] + t * e["dp_dz"])))
+
+    def outflow(self) -> float:
+        """Outward flux per unit solid angle, :meth:`total_outflow` / 4π: the convention of every
+        solution's ``outflow`` (the radial −p′(1), AxisymSolution.outflow)."""
+        return self.total_outflow() / (4.0 * math.pi)

@@ -88,7 +88,8 @@ def test_global_balance():
     Lp = np.where(np.hypot(rho, z - d) < a, 10.0, 0.1)
     inflow = float(np.sum(W * Lp * (1.0 - ex.eval(rho, z)["p"])))
     # a tensor Gauss rule in (r, θ) does not follow the lesion surface (Lp jumps there): 5e-3 is its error
-    assert inflow == pytest.approx(ex.outflow(), rel=5e-3)
+    assert inflow == pytest.approx(ex.total_outflow(), rel=5e-3)
+    assert ex.outflow() == pytest.approx(ex.total_outflow() / (4 * math.pi), rel=1e-15)
 
 
 def test_bad_input_and_impossible_tolerances_are_refused():

@@ -1,0 +1,879 @@
+"""Axisymmetric Galerkin backend for lesion scenes: Lagrange P2 (``axisym``) or P1 (``axisym-p1``)
+for u = (u_ρ, u_z) and p on the meridian half-disc (scikit-fem), small and finite strain, steady.
+
+The weak forms are :mod:`~edema_verify.backends.forms`'s, with the meridian gradient
+(frame (ρ, z, φ), hoop strain u_ρ/ρ in slot (2, 2), so F is the 3×3 diag-block
+[[1 + ∂ρu_ρ, ∂z u_ρ], [∂ρu_z, 1 + ∂z u_z]] ⊕ (1 + u_ρ/ρ); evaluated at quadrature points only,
+which are interior, so ρ > 0) and every integral weighted by ρ (dV = 2πρ dρ dz; the 2π is
+dropped throughout and restored in the reported integrals, which are per unit solid angle
+like the radial suite's, i.e. total/4π = ½∫ · ρ dρ dz):
+
+    R_p(q) = ∫ [Q·∇q − (s + q_m) q] ρ + ∮_{r=1} Γ R (p − p_outer) q ρ     (Γ = ∞: p = p_outer)
+    R_u(v) = ∫ [T : ∇v − b·v] ρ,   u = u_outer on r = 1,   u_ρ = 0 on the axis ρ = 0,
+
+Q = J F⁻¹F⁻ᵀ∇p (the Eulerian Darcy flux pulled back), s = J Lp (Y − p), T = P − pJF⁻ᵀ with the
+neo-Hookean P, R = J|F⁻ᵀN| (small strain: ∇p, Lp (Y − p), σ − pI, 1).
+The axis conditions are u_ρ = 0 (imposed) and, naturally, ∂ρ p = ∂ρ u_z = 0 (every
+term carries ρ).
+
+**Small strain** is linear and p does not see u, so the solve is one Newton step from the
+Dirichlet lift for p (the modified Helmholtz problem −∇·∇p = Lp (Y − p) + q_m), then one for u
+((λ + 2μ)∇(∇·u) − μ∇×∇×u = ∇p − b). Each step is verified: the residual after the step must
+have a normwise backward error ≤ ``FTOL``, else :class:`~edema_verify.errors.ConvergenceError`.
+Linear solver: SuperLU (scipy ``splu``, minimum-degree ordering on AᵀA + A, symmetric mode:
+both blocks are symmetric positive definite) up to ``AUTO_DIRECT`` unknowns per block, above
+that conjugate gradients preconditioned by pyamg smoothed aggregation; ``solver="direct" |
+"amg"`` forces one. On these 2-D meshes SuperLU was the faster of the two at every size
+measured (up to 0.9e6 unknowns).
+
+**Finite strain**: :func:`edema_verify.newton.solve_nonlinear` on the free dofs (the Dirichlet
+data lifted): Newton from the coarser level's answer (``guess``), else from the small-strain
+twin's, then load continuation Ȳ → θȲ on failure, with the forms' tangents assembled as the
+Jacobian (the pointwise tangent along the five meridian directions of H, once per element
+chunk; a Taylor test in tests/test_axisym.py). J ≤ 0 anywhere is inadmissible; a failed
+Newton or a stalled continuation raises ConvergenceError. Finite strain is verified at d = 0
+against the radial ``spectral`` backend, by manufactured solutions in (ρ, z), and by the
+identity of its pressure with the linear Eulerian problem on the deformed mesh
+(tests/test_axisym_finite.py).
+
+Geometry: isoparametric P2 (curved) for P2, straight for P1 (:mod:`edema_verify.meshing`).
+**Post-processing**: u and p are the element polynomials; their gradients are recovered
+(:mod:`~edema_verify.backends.recovery`: polynomial-preserving patch fits of degree k + 1 per
+region, two-sided across a lesion circle, parity imposed on the axis), the hoop strain is the
+P_k interpolant of the nodal u_ρ/ρ (∂ρu_ρ on the axis). Values converge at k + 1; the recovered
+derived fields (J, strains, stresses, the maxima) at 2 in the max norm for P1 and between 2 and
+3 for P2 (2 at the coarse mesh's vertices, where the Galerkin solution is not superclose), so
+``--tol`` certifies at ``certify_order = 2`` for both, with a floor on the periphery maxima
+(:meth:`AxisymBackend._solve_tol`).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from edema_verify import physics, physics3d
+from edema_verify.errors import ConvergenceError, Unsupported, ValidationError
+from edema_verify.meshing import AXIS, OUTER, MeridianMesh, inv2, locate, map_jacobian, meridian_mesh, p2_shape
+
+from . import forms
+from .assembly import Local, assemble_matrix, assemble_vector
+from .base import Backend
+
+__all__ = ["AxisymBackend", "MeridianSystem", "AxisymSolution", "solve_spd", "mesh_for"]
+
+FTOL = 1e-10           # backward error a verified linear solve must reach
+MAX_FLOOR = 1.0        # periphery maxima: estimate >= MAX_FLOOR x last difference (AxisymBackend._solve_tol)
+AUTO_DIRECT = 1_500_000  # unknowns per block above which "auto" switches to AMG-CG
+_PACK = (np.array([0, 0, 1, 1, 2]), np.array([0, 1, 0, 1, 2]))
+
+
+def mesh_for(scene, n: int, level: int = 0) -> MeridianMesh:
+    """The checked meridian mesh of a lesion scene (spherical lesions on the axis)."""
+    les = []
+    for L in scene.lesions:
+        if not L.is_sphere:
+            raise Unsupported("axisym meshes spherical lesions only (spheroids are specified, not yet meshed)")
+        les.append((L.centre[2], L.radius))
+    return meridian_mesh(tuple(les), int(n), int(level), bool(scene.symmetric_in_z))
+
+
+def solve_spd(A, b, solver="auto", near_null=None):
+    """x with A x = b for a symmetric positive definite A: SuperLU or pyamg-CG (module docstring).
+    Returns (x, name of the solver used)."""
+    if solver not in ("auto", "direct", "amg"):
+        raise ValidationError(f"solver must be 'auto', 'direct' or 'amg', got {solver!r}")
+    if solver == "direct" or (solver == "auto" and A.shape[0] <= AUTO_DIRECT):
+        try:
+            lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True})
+            return lu.solve(b), "superlu"
+        except RuntimeError as exc:
+            raise ConvergenceError(f"axisym: singular system ({exc})") from None
+    try:
+        import pyamg
+    except ImportError:
+        raise Unsupported("the AMG solver needs pyamg (pip install pyamg); use solver='direct'") from None
+    A = sp.csr_matrix(A)
+    ml = pyamg.smoothed_aggregation_solver(A, B=near_null, max_coarse=500)
+    x, info = spla.cg(A, b, rtol=1e-13, atol=0.0, maxiter=2000, M=ml.aspreconditioner())
+    if info != 0:
+        raise ConvergenceError(f"axisym: AMG-preconditioned CG did not converge (info {info})")
+    return x, "pyamg-cg"
+
+
+class MeridianSystem:
+    """Residual and Jacobian blocks of a lesion scene on one meridian mesh (module docstring).
+    Unknowns: ``xu`` (interleaved (u_ρ, u_z) per scalar dof) and ``xp``."""
+
+    def __init__(self, scene, mesh: MeridianMesh, degree: int, curved: bool):
+        from skfem import BilinearForm, Basis, ElementTriP1, ElementTriP2, ElementVector, FacetBasis, LinearForm
+        self.scene, self.mesh, self.degree, self.curved = scene, mesh, degree, curved
+        s = scene
+        kin, lam, mu = s.kinematics, s.lam, s.mu
+        m = mesh.skfem(curved)
+        E = ElementTriP2() if degree == 2 else ElementTriP1()
+        q = 2 * degree + 2
+        self.bp = Basis(m, E, intorder=q)
+        self.bu = Basis(m, ElementVector(E), quadrature=self.bp.quadrature)
+        self.rho, self.z = np.asarray(self.bp.global_coordinates())
+        X3 = np.stack([self.rho, 0 * self.rho, self.z], -1)
+        lp = np.array([s.Lp_tissue] + [L.Lp for L in s.lesions])
+        self.Lp = lp[mesh.region][:, None] + 0 * self.rho
+        fo = s.terms
+        self.qm = fo.q(X3, self.Lp) if s.forced else np.zeros_like(self.rho)
+        b = fo.b(X3) if s.forced else np.zeros(X3.shape)
+        self.b = forms.axisym_vector(b[..., 0], b[..., 2])
+        self.facets = mesh.facets_on(OUTER)
+        self.fp = FacetBasis(m, E, facets=self.facets, intorder=q)
+        self.fu = FacetBasis(m, ElementVector(E), facets=self.facets, intorder=q)
+        self.rho_f, self.z_f = np.asarray(self.fp.global_coordinates())
+        Xf = np.stack([self.rho_f, 0 * self.rho_f, self.z_f], -1)
+        self.p_out_f = fo.p_out(Xf) if s.forced else np.zeros_like(self.rho_f)
+        self.N_f = forms.axisym_vector(*np.asarray(self.fp.normals))
+        self.robin = 0.0 < s.gamma < math.inf
+        # Dirichlet data at the dof locations
+        nd = self.bp.N
+        self.nd = nd
+        axis = self.bp.get_dofs(mesh.facets_on(AXIS)).flatten()
+        outer = self.bp.get_dofs(self.facets).flatten()
+        Xo = np.stack([self.bp.doflocs[0, outer], 0 * outer, self.bp.doflocs[1, outer]], -1)
+        uo = fo.u_out(Xo) if s.forced else np.zeros(Xo.shape)
+        self.Du = np.concatenate([2 * axis, 2 * outer, 2 * outer + 1])
+        self.xDu = np.concatenate([0.0 * axis, uo[:, 0], uo[:, 2]])
+        self.Du, first = np.unique(self.Du[::-1], return_index=True)      # outer data win at the poles
+        self.xDu = self.xDu[::-1][first]
+        if math.isinf(s.gamma):
+            self.Dp = outer
+            self.xDp = fo.p_out(Xo) if s.forced else np.zeros(outer.size)
+        else:
+            self.Dp, self.xDp = np.zeros(0, dtype=np.int64), np.zeros(0)
+        self.Iu = np.setdiff1d(np.arange(2 * nd), self.Du)
+        self.Ip = np.setdiff1d(np.arange(nd), self.Dp)
+
+        self.loc_u, self.loc_p = Local(self.bu), Local(self.bp)
+        self.w = np.asarray(self.bp.dx) * self.rho
+
+        @LinearForm
+        def res_robin(v, w):
+            return w.rho * w.flux * v
+
+        @BilinearForm
+        def k_robin_pp(dp, v, w):
+            return w.rho * s.gamma * w.R * dp * v
+
+        @BilinearForm
+        def k_robin_pu(du, v, w):
+            a = np.asarray(du)
+            H = forms.axisym_gradient(a[0], a[1], du.grad[0], du.grad[1], w.rho)
+            return w.rho * s.gamma * forms.drobin_factor(w.H0, w.N, H, kin) * w.jump * v
+
+        self._facet_forms = dict(res_robin=res_robin, k_robin_pp=k_robin_pp, k_robin_pu=k_robin_pu)
+
+    # ---- pointwise maps of local basis functions (chunk ``sl`` of the elements) -------------
+    def _H(self, value, grad, sl):
+        return forms.axisym_gradient(value[0], value[1], grad[0], grad[1], self.rho[sl])
+
+    def _tau_u(self, value, grad, sl):
+        """Momentum test map: (∇v (5 entries that can be non-zero), v (3))."""
+        return np.concatenate([self._flat(self._H(value, grad, sl)), forms.axisym_vector(value[0], value[1])], -1)
+
+    @staticmethod
+    def _tau_p(value, grad, sl):
+        """Mass test map: (∇q (3), q (1))."""
+        return np.concatenate([forms.axisym_vector(grad[0], grad[1]), value[..., None]], -1)
+
+    @staticmethod
+    def _flat(T):
+        """The entries (ρρ, ρz, zρ, zz, φφ) of a (..., 3, 3) tensor: the only ones a meridian test
+        gradient has, so T : ∇v is their dot product."""
+        return T[..., _PACK[0], _PACK[1]]
+
+    @property
+    def N(self) -> int:
+        return 3 * self.nd
+
+    def lift(self):
+        """The zero state with the Dirichlet data in place: (xu, xp)."""
+        xu, xp = np.zeros(2 * self.nd), np.zeros(self.nd)
+        xu[self.Du], xp[self.Dp] = self.xDu, self.xDp
+        return xu, xp
+
+    def state(self, xu, xp, basis_u=None, basis_p=None):
+        """(H, p, ∇p) at the quadrature points of ``basis_*`` (default: the cells)."""
+        fu = (basis_u or self.bu).interpolate(xu)
+        fp = (basis_p or self.bp).interpolate(xp)
+        rho = self.rho if basis_u is None else self.rho_f
+        v, g = np.asarray(fu), np.asarray(fu.grad)
+        H = forms.axisym_gradient(v[0], v[1], g[0], g[1], rho)
+        return H, np.asarray(fp), forms.axisym_vector(*np.asarray(fp.grad))
+
+    def _robin_state(self, xu, xp):
+        H, p, _ = self.state(xu, xp, self.fu, self.fp)
+        return H, p, forms.robin_factor(H, self.N_f, self.scene.kinematics)
+
+    def residual(self, xu, xp):
+        """(R_u, R_p), the full vectors (Dirichlet rows included)."""
+        from skfem import asm
+        s = self.scene
+        kin = s.kinematics
+        H, p, gp = self.state(xu, xp)
+        Q = forms.flux(H, gp, kin)
+        S = forms.source(H, p, self.Lp, s.Y, kin) + self.qm
+        T = forms.stress(H, p, s.lam, s.mu, kin)
+        Rp = assemble_vector(self.loc_p, self._tau_p, np.concatenate([Q, -S[..., None]], -1), self.w)
+        if self.robin:
+            _, pf, Rf = self._robin_state(xu, xp)
+            Rp = Rp + asm(self._facet_forms["res_robin"], self.fp, rho=self.rho_f,
+                          flux=s.gamma * Rf * (pf - self.p_out_f))
+        Ru = assemble_vector(self.loc_u, self._tau_u, np.concatenate([self._flat(T), -self.b], -1), self.w)
+        return Ru, Rp
+
+    def jacobian(self, xu, xp, blocks=("uu", "up", "pu", "pp")):
+        """The Jacobian blocks (sparse, full size, rows: test dofs) at the state (xu, xp)."""
+        from skfem import asm
+        s, ff = self.scene, self._facet_forms
+        kin, lam, mu, Y = s.kinematics, s.lam, s.mu, s.Y
+        H0, p0, gp0 = self.state(xu, xp)
+        Lp = self.Lp
+        Hof, tau_p = self._H, self._tau_p
+        tau_H = lambda v, g, sl: self._flat(Hof(v, g, sl))
+
+        def mass(dH, dgp, dp, sl):
+            dQ = forms.dflux(H0[sl], gp0[sl], dH, dgp, kin)
+            ds = forms.dsource(H0[sl], p0[sl], Lp[sl], Y, dH, dp, kin)
+            return np.concatenate([dQ, -ds[..., None]], -1)
+
+        def mom(dH, dp, sl):
+            return self._flat(forms.dstress(H0[sl], p0[sl], lam, mu, dH, dp, kin))
+
+        zH = lambda sl: np.zeros(H0[sl].shape)
+        out = {}
+        if kin != "small":
+            # the pointwise tangents, once per chunk: the forms' derivatives along the five meridian
+            # directions of H (and along p, ∇p), then contracted with each basis function
+            cache = {}
+
+            def tangents(sl, block):
+                if cache.get("key") != (block, sl.start, sl.stop):
+                    E = [np.zeros(H0[sl].shape) for _ in _PACK[0]]
+                    for m, (i, j) in enumerate(zip(*_PACK)):
+                        E[m][..., i, j] = 1.0
+                    one, z0, zg = np.ones(p0[sl].shape), np.zeros(p0[sl].shape), np.zeros(gp0[sl].shape)
+                    if block == "uu":
+                        A = np.stack([mom(e, z0, sl) for e in E], -1)                       # (nc, nq, 5, 5)
+                    elif block == "up":
+                        A = mom(zH(sl), one, sl)                                              # (nc, nq, 5)
+                    elif block == "pu":
+                        A = np.stack([mass(e, zg, z0, sl) for e in E], -1)                  # (nc, nq, 4, 5)
+                    else:
+                        units = [forms.axisym_vector(one, z0), forms.axisym_vector(z0, one)]
+                        A = np.stack([mass(zH(sl), g, z0, sl) for g in units] + [mass(zH(sl), zg, one, sl)], -1)
+                    cache.update(key=(block, sl.start, sl.stop), A=A)
+                return cache["A"]
+            apply = lambda A, x: np.einsum("eqom,eqm->eqo", A, x)
+            flatH = lambda v, g, sl: self._flat(Hof(v, g, sl))
+            if "uu" in blocks:
+                out["uu"] = assemble_matrix(self.loc_u, self.loc_u, tau_H,
+                                            lambda v, g, sl: apply(tangents(sl, "uu"), flatH(v, g, sl)), self.w)
+            if "up" in blocks:
+                out["up"] = assemble_matrix(self.loc_u, self.loc_p, tau_H,
+                                            lambda v, g, sl: tangents(sl, "up") * v[..., None], self.w)
+            if "pu" in blocks:
+                out["pu"] = assemble_matrix(self.loc_p, self.loc_u, tau_p,
+                                            lambda v, g, sl: apply(tangents(sl, "pu"), flatH(v, g, sl)), self.w)
+            if "pp" in blocks:
+                out["pp"] = assemble_matrix(self.loc_p, self.loc_p, tau_p,
+                                            lambda v, g, sl: apply(tangents(sl, "pp"), np.stack([g[0], g[1], v], -1)),
+                                            self.w)
+        if "uu" in blocks and "uu" not in out:
+            out["uu"] = assemble_matrix(self.loc_u, self.loc_u, tau_H,
+                                        lambda v, g, sl: mom(Hof(v, g, sl), 0.0 * p0[sl], sl), self.w)
+        if "up" in blocks and "up" not in out:
+            out["up"] = assemble_matrix(self.loc_u, self.loc_p, tau_H, lambda v, g, sl: mom(zH(sl), v, sl), self.w)
+        if "pu" in blocks:
+            if "pu" not in out:
+                out["pu"] = assemble_matrix(self.loc_p, self.loc_u, tau_p,
+                                            lambda v, g, sl: mass(Hof(v, g, sl), 0.0 * gp0[sl], 0.0 * p0[sl], sl),
+                                            self.w)
+            if self.robin and kin != "small":
+                Hf, pf, _ = self._robin_state(xu, xp)
+                out["pu"] = out["pu"] + asm(ff["k_robin_pu"], self.fu, self.fp, rho=self.rho_f, H0=Hf,
+                                            N=self.N_f, jump=pf - self.p_out_f)
+        if "pp" in blocks:
+            if "pp" not in out:
+                out["pp"] = assemble_matrix(self.loc_p, self.loc_p, tau_p,
+                                            lambda v, g, sl: mass(zH(sl), forms.axisym_vector(g[0], g[1]), v, sl),
+                                            self.w)
+            if self.robin:
+                _, _, Rf = self._robin_state(xu, xp)
+                out["pp"] = out["pp"] + asm(ff["k_robin_pp"], self.fp, rho=self.rho_f, R=Rf)
+        return out
+
+    def _step(self, K, R, x, I, solver, near_null=None):
+        """x + δ with K_II δ_I = −R_I (δ = 0 on the Dirichlet dofs)."""
+        A = sp.csr_matrix(K)[I][:, I]
+        d, used = solve_spd(A, -R[I], solver, near_null)
+        x = x.copy()
+        x[I] += d
+        return x, A, used
+
+    def solve_pressure(self, solver="auto"):
+        """The small-strain pressure alone (the modified Helmholtz problem, one verified linear
+        step; p does not see u in small strain). Returns (xp, backward error)."""
+        xu, xp = self.lift()
+        _, R0 = self.residual(xu, xp)
+        K = self.jacobian(xu, xp, blocks=("pp",))["pp"]
+        xp, A, used = self._step(K, R0, xp, self.Ip, solver)
+        _, R = self.residual(xu, xp)
+        scale = float(abs(A).sum(axis=1).max()) * float(np.max(np.abs(xp), initial=0.0)) + \
+            float(np.max(np.abs(R0[self.Ip]), initial=0.0))
+        berr = float(np.max(np.abs(R[self.Ip]), initial=0.0)) / scale if scale > 0 else 0.0
+        if not (np.all(np.isfinite(xp)) and berr <= FTOL):
+            raise ConvergenceError(f"axisym: the p solve is not verified: backward error {berr:.2e} > {FTOL:g} ({used})")
+        return xp, berr
+
+    def solve_small(self, solver="auto"):
+        """The small-strain answer: one verified Newton step for p, then one for u (module docstring).
+        Returns (xu, xp, info)."""
+        if self.scene.kinematics != "small":
+            raise Unsupported("solve_small is the small-strain solve; finite strain: solve_finite")
+        xu, xp = self.lift()
+        info = {}
+        _, Rp0 = self.residual(xu, xp)
+        Kpp = self.jacobian(xu, xp, blocks=("pp",))["pp"]
+        xp, App, info["solver_p"] = self._step(Kpp, Rp0, xp, self.Ip, solver)
+        Ru0, Rp = self.residual(xu, xp)
+        Kuu = self.jacobian(xu, xp, blocks=("uu",))["uu"]
+        comp = self.Iu % 2
+        B = np.stack([comp == 0, comp == 1], axis=1).astype(float)
+        xu, Auu, info["solver_u"] = self._step(Kuu, Ru0, xu, self.Iu, solver, near_null=B)
+        Ru, Rp = self.residual(xu, xp)
+        berr = {}
+        for k, (R, R0, A, x, I) in {"p": (Rp, Rp0, App, xp, self.Ip), "u": (Ru, Ru0, Auu, xu, self.Iu)}.items():
+            scale = float(abs(A).sum(axis=1).max()) * float(np.max(np.abs(x), initial=0.0)) + \
+                float(np.max(np.abs(R0[I]), initial=0.0))
+            berr[k] = float(np.max(np.abs(R[I]), initial=0.0)) / scale if scale > 0 else 0.0
+            if not (np.all(np.isfinite(x)) and berr[k] <= FTOL):
+                raise ConvergenceError(f"axisym: the {k} solve is not verified: backward error {berr[k]:.2e} "
+                                       f"> {FTOL:g} ({info['solver_' + k]})")
+        info["backward_error"] = berr
+        return xu, xp, info
+
+
+    def admissible(self, xu, xp) -> bool:
+        """J > 0 at every quadrature point (and the hoop stretch 1 + u_ρ/ρ > 0)."""
+        if self.scene.kinematics == "small":
+            return True
+        H, _, _ = self.state(xu, xp)
+        return bool(np.all(physics3d.det_minus_one(H) > -1.0) and np.all(H[..., 2, 2] > -1.0))
+
+    def solve_finite(self, make_system, warm=None, **newton_opts):
+        """The finite-strain answer: :func:`edema_verify.newton.solve_nonlinear` (Newton from ``warm``,
+        else from the small-strain twin's answer, then load continuation θ: 0 → 1) on the free dofs
+        (:class:`_Free`); ``make_system(scene)`` builds the system of a loaded scene on this mesh.
+        A failed solve (a fold of the load path included) raises ConvergenceError. Returns
+        (xu, xp, info)."""
+        from edema_verify.newton import solve_nonlinear
+        free = lambda sc: _Free(self if sc is self.scene else make_system(sc))
+        first = _Free(self)
+        w = None if warm is None else first.pack(*warm)
+        sysf, res, info = solve_nonlinear(self.scene, lambda sc: first if sc is self.scene else free(sc),
+                                          lambda st: np.zeros(st.n), warm=w, **newton_opts)
+        xu, xp = first.unpack(res.x)
+        if not self.admissible(xu, xp):
+            raise ConvergenceError("axisym: the finite-strain answer has J <= 0 somewhere")
+        info.update(iterations=res.iterations, backward_error=res.residual, newton_step=res.step)
+        return xu, xp, info
+
+
+class _Free:
+    """A :class:`MeridianSystem` as F(x) = 0 on its free dofs x = (u on Iu, p on Ip), the Dirichlet
+    data lifted (the interface :func:`edema_verify.newton.solve_nonlinear` expects)."""
+
+    def __init__(self, system: MeridianSystem):
+        self.sys = system
+        self.nu = system.Iu.size
+        self.n = self.nu + system.Ip.size
+
+    def unpack(self, x):
+        xu, xp = self.sys.lift()
+        xu[self.sys.Iu], xp[self.sys.Ip] = x[:self.nu], x[self.nu:]
+        return xu, xp
+
+    def pack(self, xu, xp):
+        return np.concatenate([xu[self.sys.Iu], xp[self.sys.Ip]])
+
+    def residual(self, x):
+        Ru, Rp = self.sys.residual(*self.unpack(x))
+        return np.concatenate([Ru[self.sys.Iu], Rp[self.sys.Ip]])
+
+    def jacobian(self, x):
+        K = self.sys.jacobian(*self.unpack(x))
+        Iu, Ip = self.sys.Iu, self.sys.Ip
+        blk = lambda A, r, c: sp.csr_matrix(A)[r][:, c]
+        return sp.bmat([[blk(K["uu"], Iu, Iu), blk(K["up"], Iu, Ip)],
+                        [blk(K["pu"], Ip, Iu), blk(K["pp"], Ip, Ip)]], format="csc")
+
+    def admissible(self, x):
+        return self.sys.admissible(*self.unpack(x))
+
+
+# ---- the answer ----------------------------------------------------------------
+def _shape(degree, xi, eta):
+    if degree == 2:
+        return p2_shape(xi, eta)
+    one, zero = np.ones_like(xi), np.zeros_like(xi)
+    return np.array([1.0 - xi - eta, xi, eta]), np.array([[-one, one, zero], [-one, zero, one]])
+
+
+_LATTICE = np.array([(i / 4.0, j / 4.0) for i in range(5) for j in range(5 - i)]).T       # 15 points per triangle
+_PROBE_REF = np.array([[0, 1, 0, .5, .5, 0, 1 / 3, 2 / 3, 1 / 6, 1 / 6],
+                       [0, 0, 1, 0, .5, .5, 1 / 3, 1 / 6, 2 / 3, 1 / 6]])
+
+
+class AxisymSolution:
+    """A verified axisymmetric answer (only a verified solve returns one).
+
+    Evaluation at Cartesian points X (k, 3) (:meth:`eval`, :meth:`fields`) or meridian
+    points (:meth:`eval_rz`, :meth:`fields_rz`): the element polynomials for p and u, the
+    recovered gradients (module docstring) for ∇p and ∇u and the interpolated nodal hoop
+    strain; with ``recovered=False`` the element gradients and the pointwise hoop u_ρ/ρ
+    (below ρ = ``physics.CENTRE``: ∂ρu_ρ at (ρ/2, z) in the same element).
+    Reported integrals are per unit solid angle (total/4π), the radial convention.
+    """
+    success = True
+    converged = True
+
+    def __init__(self, scene, backend, system: MeridianSystem, xu, xp, *, resolution, setup_time, solve_time,
+                 backward_error, diagnostics, message="linear solves verified by residual", recovered=True):
+        self.scene, self.backend, self.system = scene, backend, system
+        self.mesh, self.degree, self.curved = system.mesh, system.degree, system.curved
+        self.xu, self.xp = xu, xp
+        self.resolution, self.setup_time, self.solve_time = resolution, setup_time, solve_time
+        self.backward_error, self.diagnostics, self.message = backward_error, diagnostics, message
+        self.iterations = 1
+        self.error_estimate = None
+        self._edofs = system.bp.element_dofs
+        self._X6 = self.mesh.nodes()
+        if not self.curved:
+            self._X6 = self._X6.copy()
+            self._X6[:, 3:] = 0.5 * (self._X6[:, [0, 1, 0]] + self._X6[:, [1, 2, 2]])
+        self._memo = {}
+        self.recovered = recovered
+        self._rec = None
+
+    def _recovery(self):
+        """Recovered nodal gradients (backends/recovery.py) of p, u_ρ, u_z and the nodal hoop strain."""
+        if self._rec is None:
+            from .recovery import PatchRecovery
+            sy = self.system
+            R = sy.__dict__.get("_patch_recovery")
+            if R is None:
+                R = sy._patch_recovery = PatchRecovery(self.mesh, sy.bp, self.degree)
+            ur = self.xu[0::2]
+            g = {"p": R.nodal(self.xp, +1), "u_rho": R.nodal(ur, -1), "u_z": R.nodal(self.xu[1::2], +1)}
+            rho = np.asarray(sy.bp.doflocs[0])[R.node_dof]
+            on = rho <= 0.0
+            hoop = np.where(on, g["u_rho"][0], ur[R.node_dof] / np.where(on, 1.0, rho))
+            self._rec = (R, g, hoop)
+        return self._rec
+
+    @property
+    def wall_time(self) -> float:
+        return self.setup_time + self.solve_time
+
+    # ---- evaluation ------------------------------------------------------------
+    def _at(self, elem, ref):
+        """Meridian values at reference points ``ref`` (2, k) of elements ``elem`` (k,)."""
+        N, dN = _shape(self.degree, ref[0], ref[1])                       # (nl, k), (2, nl, k)
+        Ng, dNg = p2_shape(ref[0], ref[1])
+        Xe = self._X6[:, :, elem]                                          # (2, 6, k)
+        x = np.sum(Xe * Ng[None], axis=1)
+        Di, _ = inv2(map_jacobian(Xe, dNg))                                # ∂ξ_a/∂x_d as (a, d, k)
+        dphys = np.sum(Di[:, :, None] * dN[:, None], axis=0)              # (d, nl, k)
+        dofs = self._edofs[:, elem]                                        # (nl, k)
+        vals = {"p": self.xp[dofs], "u_rho": self.xu[2 * dofs], "u_z": self.xu[2 * dofs + 1]}
+        out = {"rho": x[0], "z": x[1]}
+        for k, v in vals.items():
+            out[k] = np.sum(v * N, axis=0)
+            out["d" + k] = np.sum(dphys * v[None], axis=1)                # (∂ρ, ∂z)
+        if self.recovered:
+            R, g, hoop = self._recovery()
+            nodes = R.element_nodes[:, elem]                                # (nl, k)
+            for k in vals:
+                out["d" + k] = np.sum(g[k][:, nodes] * N[None], axis=1)
+            out["hoop"] = np.sum(hoop[nodes] * N, axis=0)
+            return out
+        rho = x[0]
+        near = rho < physics.CENTRE
+        hoop = out["u_rho"] / np.where(near, 1.0, rho)
+        if np.any(near):
+            hoop[near] = self._half_rho_derivative(elem[near], ref[:, near], Xe[:, :, near], x[:, near])
+        out["hoop"] = hoop
+        return out
+
+    def _half_rho_derivative(self, elem, ref, Xe, x):
+        """∂ρu_ρ at (ρ/2, z) in the given elements (the near-axis hoop strain)."""
+        tgt = np.vstack([0.5 * x[0], x[1]])
+        r = ref.copy()
+        for _ in range(8):
+            Ng, dNg = p2_shape(r[0], r[1])
+            Di, _ = inv2(map_jacobian(Xe, dNg))
+            r = r + np.sum(Di * (tgt - np.sum(Xe * Ng[None], axis=1))[None], axis=1)
+        _, dN = _shape(self.degree, r[0], r[1])
+        _, dNg = p2_shape(r[0], r[1])
+        Di, _ = inv2(map_jacobian(Xe, dNg))
+        drho = np.sum(Di[:, 0][:, None] * dN, axis=0)                     # ∂φ_l/∂ρ (nl, k)
+        return np.sum(drho * self.xu[2 * self._edofs[:, elem]], axis=0)
+
+    def _locate(self, rho, z):
+        P = np.vstack([np.ravel(rho), np.ravel(z)])
+        if np.any(P[0] < 0) or np.any(np.hypot(P[0], P[1]) > 1.0 + 1e-9):
+            raise ValidationError("points must lie in the meridian half-disc: rho >= 0, rho^2 + z^2 <= 1")
+        return locate(self.mesh, P, curved=self.curved)
+
+    def deformed_mesh(self) -> MeridianMesh:
+        """The mesh moved by the answer: every geometry node X (vertices and, for P2, the edge
+        nodes) at X + u_h(X), same connectivity and regions; the isoparametric image φ_h(mesh)
+        of the reference mesh (for P2 the element maps are X(ξ) + u_h(X(ξ)) exactly). Not
+        checked against the lesion circles (they move)."""
+        m = self.mesh
+        nv = m.p.shape[1]
+        u = np.vstack([self.xu[0::2], self.xu[1::2]])                     # (2, nd): dof order of bp
+        if self.degree == 2:
+            p, mid = m.p + u[:, :nv], m.mid + u[:, nv:]
+        else:
+            p = m.p + u[:, :nv]
+            f = m.facets
+            mid = 0.5 * (p[:, f[0]] + p[:, f[1]])
+        return MeridianMesh(p=p, t=m.t, mid=mid, region=m.region, facet_curve=m.facet_curve, curves=m.curves,
+                            region_names=m.region_names, n=m.n, level=m.level)
+
+    def nodal_values_at(self, P):
+        """(xu, xp) of this answer's element polynomials at meridian points P (2, nd): the
+        nodal vectors of its interpolant on another mesh's dofs (a warm start)."""
+        elem, ref = locate(self.mesh, np.asarray(P, dtype=float), curved=self.curved)
+        N, _ = _shape(self.degree, ref[0], ref[1])
+        dofs = self._edofs[:, elem]
+        xu = np.empty(2 * P.shape[1])
+        xu[0::2] = np.sum(self.xu[2 * dofs] * N, axis=0)
+        xu[1::2] = np.sum(self.xu[2 * dofs + 1] * N, axis=0)
+        return xu, np.sum(self.xp[dofs] * N, axis=0)
+
+    def eval_rz(self, rho, z) -> dict:
+        """Meridian fields at (ρ, z): p, ∂ρp, ∂zp, u_ρ, u_z, their four derivatives and the hoop strain
+        u_ρ/ρ (the names of :class:`edema_verify.exact_offcentre.ExactOffCentre`'s ``eval``)."""
+        rho, z = np.broadcast_arrays(np.asarray(rho, dtype=float), np.asarray(z, dtype=float))
+        e = self._at(*self._locate(rho, z))
+        out = {"p": e["p"], "dp_drho": e["dp"][0], "dp_dz": e["dp"][1], "u_rho": e["u_rho"], "u_z": e["u_z"],
+               "du_rho_drho": e["du_rho"][0], "du_rho_dz": e["du_rho"][1], "du_z_drho": e["du_z"][0],
+               "du_z_dz": e["du_z"][1], "hoop": e["hoop"]}
+        return {k: v.reshape(rho.shape) for k, v in out.items()}
+
+    def _cartesian(self, X, e):
+        G = np.stack([np.stack([e["du_rho"][0], e["du_rho"][1]], -1), np.stack([e["du_z"][0], e["du_z"][1]], -1)], -2)
+        u, gu, gp = physics3d.cylindrical_to_cartesian(X, e["u_rho"], e["u_z"], G, e["hoop"], grad_p=e["dp"].T)
+        return {"p": e["p"], "grad_p": gp, "u": u, "grad_u": gu, "u_rho": e["u_rho"], "u_z": e["u_z"]}
+
+    def _where(self, X):
+        X = np.asarray(X, dtype=float)
+        if X.ndim != 2 or X.shape[1] != 3:
+            raise ValidationError(f"X must have shape (n, 3), got {X.shape}")
+        key = hash(X.tobytes())
+        if key in self._memo:
+            return self._memo[key]
+        return self._locate(np.hypot(X[:, 0], X[:, 1]), X[:, 2])
+
+    def eval(self, X) -> dict:
+        """p (n,), ∇p (n, 3), u (n, 3), ∇u (n, 3, 3) (∇u[:, i, j] = ∂u_i/∂x_j) and the cylindrical
+        components u_ρ, u_z (n,) at Cartesian X (n, 3)."""
+        X = np.asarray(X, dtype=float)
+        return self._cartesian(X, self._at(*self._where(X)))
+
+    def fields(self, X) -> dict:
+        """Every field of :func:`edema_verify.physics3d.derived` at Cartesian X (n, 3)."""
+        X = np.asarray(X, dtype=float)
+        return self._fields(X, *self._where(X))
+
+    def fields_rz(self, rho, z) -> dict:
+        """:meth:`fields` at meridian points (φ = 0)."""
+        rho, z = np.broadcast_arrays(np.asarray(rho, dtype=float), np.asarray(z, dtype=float))
+        X = np.stack([rho.ravel(), 0 * rho.ravel(), z.ravel()], -1)
+        return {k: v.reshape(rho.shape) for k, v in self.fields(X).items()}
+
+    def _fields(self, X, elem, ref):
+        s = self.scene
+        e = self._cartesian(X, self._at(elem, ref))
+        return physics3d.derived(X, e["u"], e["grad_u"], e["p"], s.lam, s.mu, s.kinematics)
+
+    def _fields_ref(self, elem, ref):
+        """Fields at reference points of elements, and the Cartesian points (φ = 0)."""
+        e = self._at(elem, ref)
+        X = np.stack([e["rho"], 0 * e["rho"], e["z"]], -1)
+        s = self.scene
+        c = self._cartesian(X, e)
+        return physics3d.derived(X, c["u"], c["grad_u"], c["p"], s.lam, s.mu, s.kinematics), X
+
+    def probe_points(self, extra=()) -> np.ndarray:
+        """Cartesian probe (φ = 0) for comparing answers: per element its six nodes, its centroid
+        and three interior points; ``extra`` meridian or Cartesian points are appended."""
+        nel = self.mesh.nel
+        elem = np.repeat(np.arange(nel), _PROBE_REF.shape[1])
+        ref = np.tile(_PROBE_REF, nel)
+        e = self._at(elem, ref)
+        X = np.stack([e["rho"], 0 * e["rho"], e["z"]], -1)
+        self._memo[hash(X.tobytes())] = (elem, ref)
+        extra = np.asarray(extra, dtype=float)
+        if extra.size:
+            extra = extra.reshape(-1, extra.shape[-1])
+            if extra.shape[1] == 2:
+                extra = np.stack([extra[:, 0], 0 * extra[:, 0], extra[:, 1]], -1)
+            X = np.vstack([X, extra])
+        return X
+
+    def error_norms(self, exact_rz) -> dict:
+        """Per unit solid angle L² norms (½∫ |e|² ρ dρ dz)^{1/2} of the errors in p, u = (u_ρ, u_z)
+        and of their gradients (``grad_u`` includes the hoop strain), against ``exact_rz(ρ, z)``
+        (a dict with the names of :meth:`eval_rz`), on the solution's own quadrature: the element
+        gradients (``grad_p``, ``grad_u``) and the recovered ones (``grad_p_rec``, ``grad_u_rec``)."""
+        sy = self.system
+        ex = exact_rz(sy.rho, sy.z)
+        fp, fu = sy.bp.interpolate(self.xp), sy.bu.interpolate(self.xu)
+        pv, pg = np.asarray(fp), np.asarray(fp.grad)
+        uv, ug = np.asarray(fu), np.asarray(fu.grad)
+        w = 0.5 * np.asarray(sy.bp.dx) * sy.rho
+        norm = lambda *sq: float(np.sqrt(np.sum(w * sum(sq))))
+        return {"p": norm((pv - ex["p"]) ** 2),
+                "u": norm((uv[0] - ex["u_rho"]) ** 2, (uv[1] - ex["u_z"]) ** 2),
+                "grad_p": norm((pg[0] - ex["dp_drho"]) ** 2, (pg[1] - ex["dp_dz"]) ** 2),
+                "grad_u": norm((ug[0, 0] - ex["du_rho_drho"]) ** 2, (ug[0, 1] - ex["du_rho_dz"]) ** 2,
+                               (ug[1, 0] - ex["du_z_drho"]) ** 2, (ug[1, 1] - ex["du_z_dz"]) ** 2,
+                               (uv[0] / sy.rho - ex["hoop"]) ** 2),
+                **self._recovered_norms(ex, w)}
+
+    def _recovered_norms(self, ex, w):
+        R, g, hoop = self._recovery()
+        qp = self.system.bp.quadrature[0]
+        N, _ = _shape(self.degree, qp[0], qp[1])                           # (nl, nq)
+        at = lambda v: np.einsum("lq,...le->...eq", N, v[..., R.element_nodes])
+        Gp, Gr, Gz, Hh = at(g["p"]), at(g["u_rho"]), at(g["u_z"]), at(hoop)
+        norm = lambda *sq: float(np.sqrt(np.sum(w * sum(sq))))
+        return {"grad_p_rec": norm((Gp[0] - ex["dp_drho"]) ** 2, (Gp[1] - ex["dp_dz"]) ** 2),
+                "grad_u_rec": norm((Gr[0] - ex["du_rho_drho"]) ** 2, (Gr[1] - ex["du_rho_dz"]) ** 2,
+                                   (Gz[0] - ex["du_z_drho"]) ** 2, (Gz[1] - ex["du_z_dz"]) ** 2, (Hh - ex["hoop"]) ** 2)}
+
+    # ---- reported scalars ------------------------------------------------------------
+    PERIPHERY = {"max_compressive_stress_r": "compressive_stress_r", "max_compressive_stress_t": "compressive_stress_t",
+                 "max_stretch_r": "stretch_r", "max_stretch_t": "stretch_t",
+                 "max_compressive_stress": "principal_compressive_stress", "max_stretch": "principal_stretch"}
+
+    def periphery(self) -> dict:
+        """Maxima over the healthy tissue (outside every lesion) of the compressive stresses and
+        stretches along e_r, e_θ and the principal ones (keys :attr:`PERIPHERY`); where each is
+        reached: :meth:`periphery_locations`."""
+        return dict(self._periphery()[0])
+
+    def periphery_locations(self) -> dict:
+        """Cartesian point (3,) (φ = 0) of each periphery maximum."""
+        return {k: v.copy() for k, v in self._periphery()[1].items()}
+
+    def _periphery(self, top=3, rounds=14):
+        if "periphery" in self._memo:
+            return self._memo["periphery"]
+        tissue = np.flatnonzero(self.mesh.region == 0)
+        if tissue.size == 0:
+            raise ValidationError("the scene has no healthy tissue")
+        m = _LATTICE.shape[1]
+        elem = np.repeat(tissue, m)
+        ref = np.tile(_LATTICE, tissue.size)
+        F, _ = self._fields_ref(elem, ref)
+        cands = []
+        for name, key in self.PERIPHERY.items():
+            v = np.asarray(F[key]).reshape(tissue.size, m)
+            best = np.max(v, axis=1)
+            for e in np.argsort(best)[::-1][:top]:
+                j = int(np.argmax(v[e]))
+                cands.append([name, key, tissue[e], ref[:, e * m + j].copy(), float(v[e, j])])
+        step = 0.25
+        offs = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0, 1, 2)], dtype=float).T / 2.0
+        for _ in range(rounds):
+            pts = [np.clip(c[3][:, None] + step * offs, 0.0, 1.0) for c in cands]
+            for P in pts:                                    # onto the triangle ξ, η ≥ 0, ξ + η ≤ 1
+                over = P[0] + P[1] - 1.0
+                P[:, over > 0] -= 0.5 * over[over > 0]
+                np.clip(P, 0.0, 1.0, out=P)
+            elem = np.concatenate([np.full(P.shape[1], c[2]) for c, P in zip(cands, pts)])
+            G, _ = self._fields_ref(elem, np.hstack(pts))
+            off = 0
+            for c, P in zip(cands, pts):
+                v = np.asarray(G[c[1]])[off:off + P.shape[1]]
+                off += P.shape[1]
+                j = int(np.argmax(v))
+                if v[j] >= c[4]:
+                    c[3], c[4] = P[:, j].copy(), float(v[j])
+            step /= 3.0
+        vals, locs = {}, {}
+        for c in cands:
+            if c[0] not in vals or c[4] > vals[c[0]]:
+                vals[c[0]] = c[4]
+                _, X = self._fields_ref(np.array([c[2]]), c[3][:, None])
+                locs[c[0]] = X[0]
+        self._memo["periphery"] = (vals, locs)
+        return vals, locs
+
+    def total_outflow(self) -> float:
+        """∫_{r=1} outward Lagrangian flux dS (the whole sphere, 2π restored)."""
+        return 4.0 * math.pi * self.outflow()
+
+    def outflow(self) -> float:
+        """Outward flux through r = 1 per unit solid angle, (1/4π)∮ −Q·N dS (the radial suite's
+        convention, −m̂p′(1) for the sphere). For 0 < Γ̄ < ∞ it is (1/4π)∮ Γ̄ R (p − p_outer) dS, which the
+        boundary condition makes equal to it; for Γ̄ = ∞ the consistent (reaction) flux −(1/4π)Σ_i R_p,i
+        over the Dirichlet dofs i of p. Both converge at the order of the values or faster (measured at
+        d = 0, Γ̄ = ∞, P2: 1.6e-9 at level 3 where the recovered ∮ −∇p·N is 2e-5 off) and make the discrete
+        mass balance exact: :meth:`balance`. Γ̄ = 0: no flux. :meth:`gradient_outflow` is the flux from
+        the recovered gradients."""
+        if "outflow" not in self._memo:
+            sy, s = self.system, self.scene
+            w = np.asarray(sy.fp.dx)
+            if s.gamma == 0.0:
+                out = 0.0
+            elif math.isfinite(s.gamma):
+                _, pf, Rf = sy._robin_state(self.xu, self.xp)
+                out = float(0.5 * np.sum(w * sy.rho_f * s.gamma * Rf * (pf - sy.p_out_f)))
+            else:
+                _, Rp = sy.residual(self.xu, self.xp)
+                out = float(-0.5 * np.sum(Rp[sy.Dp]))
+            self._memo["outflow"] = out
+        return self._memo["outflow"]
+
+    def gradient_outflow(self) -> float:
+        """(1/4π)∮ −Q·N dS with Q from the evaluation fields (recovered gradients), r = 1."""
+        sy = self.system
+        return float(0.5 * np.sum(np.asarray(sy.fp.dx) * sy.rho_f * self._boundary_flux()))
+
+    def _boundary_flux(self):
+        """−Q·N at the outer facets' quadrature points, from the evaluation fields (recovered gradients)."""
+        sy = self.system
+        P = np.vstack([sy.rho_f.ravel(), sy.z_f.ravel()])
+        elem, ref = locate(self.mesh, P, curved=self.curved)
+        e = self._at(elem, ref)
+        H = forms.axisym_gradient(e["u_rho"], e["u_z"], e["du_rho"], e["du_z"], np.maximum(e["rho"], 1e-300))
+        H[..., 2, 2] = e["hoop"]
+        Q = forms.flux(H, forms.axisym_vector(e["dp"][0], e["dp"][1]), self.scene.kinematics)
+        N = sy.N_f.reshape(-1, 3)
+        return -forms.dot(Q, N).reshape(sy.rho_f.shape)
+
+    def balance(self) -> dict:
+        """The capillary inflow (1/4π)∫ (J Lp (Y − p) + q) dV against :meth:`outflow`; ``mismatch``
+        relative to the largest possible inflow, as in the radial Solution."""
+        sy, s = self.system, self.scene
+        H, p, _ = sy.state(self.xu, self.xp)
+        src = forms.source(H, p, sy.Lp, s.Y, s.kinematics) + sy.qm
+        w = np.asarray(sy.bp.dx)
+        J = 1.0 if s.kinematics == "small" else 1.0 + physics3d.det_minus_one(H)
+        inflow = float(0.5 * np.sum(w * sy.rho * src))
+        scale = float(0.5 * np.sum(w * sy.rho * np.abs(J * sy.Lp * s.Y))) + abs(inflow)
+        scale = max(scale, 1e3 * np.finfo(float).tiny)
+        out = self.outflow()
+        return {"inflow": inflow, "outflow": out, "mismatch": abs(inflow - out) / scale}
+
+
+class AxisymBackend(Backend):
+    """Axisymmetric P2 (``axisym``, curved geometry) or P1 (``axisym-p1``) for lesion scenes on the
+    z axis, small and finite strain, steady (module docstring)."""
+    serves = frozenset({("small", "steady", "axisymmetric"), ("finite", "steady", "axisymmetric")})
+    default_n = 8
+    tol_n = 4
+    max_level = 6
+    options = {"solver": "linear solver: 'auto' (default: SuperLU, pyamg-CG above 1.5e6 unknowns per block), "
+                         "'direct' or 'amg'",
+               "curved": "quadratic (isoparametric) geometry; default True for P2 (P1 is always straight)",
+               "xtol": "finite strain: Newton step tolerance", "ftol": "finite strain: Newton backward-error tolerance",
+               "maxiter": "finite strain: Newton iteration cap"}
+
+    def __init__(self, degree: int = 2):
+        if degree not in (1, 2):
+            raise ValidationError(f"axisym degree must be 1 or 2, got {degree}")
+        self.degree = degree
+        self.name = "axisym" if degree == 2 else "axisym-p1"
+        self.orders = {"L2": degree + 1.0, "H1": float(degree)}
+        self.certify_order = 2.0
+        self.refinement = (4, range(0, 5))
+        self.tolerances = [1e-3, 1e-4, 1e-5] if degree == 2 else [1e-2, 3e-3]
+
+    def _solve_tol(self, scene, tol, times=None, **options):
+        """``--tol`` by :func:`edema_verify.certify.certify_steady` on nested levels at
+        ``certify_order`` = 2 (module docstring), finite-strain levels warm-started from the level
+        below, with one more rule for the periphery maxima: each is estimated at least
+        ``MAX_FLOOR`` × |Q_ℓ − Q_{ℓ−1}| (its last difference). A maximum is a field value at a point
+        that moves from level to level, and it converges less regularly than the fields (d = 0,
+        Γ̄ = 1, P2: max_stretch_r differences 2.6e-4, 2.6e-4, 3.6e-5, 4.1e-6, then a true error of
+        2.5e-6 = 0.61 × the last difference, which Richardson alone put at 2.3e-6). When the floor
+        exceeds tol the certification reruns at a tighter target (solved levels are reused)."""
+        from edema_verify.certify import certify_steady
+        from edema_verify.quantities import estimated, probe, relative_differences, steady_quantities, worst
+        t0 = time.perf_counter()
+        done = {}
+
+        def level(n, lev, guess):
+            if (n, lev) not in done:
+                g = done.get((n, lev - 1)) if scene.kinematics == "finite" else None
+                done[(n, lev)] = self._solve(scene, n, level=lev, guess=g, **options)
+            return done[(n, lev)]
+        target = tol
+        for _ in range(6):
+            sol = certify_steady(self, scene, target, level, n0=self.tol_n, order=self.richardson_order(),
+                                 max_level=self.max_level)
+            prev = done.get((sol.resolution["n"], sol.resolution["level"] - 1))
+            est = sol.error_estimate
+            if prev is not None:
+                P = probe(prev)
+                d = relative_differences(steady_quantities(prev, P), steady_quantities(sol, P))
+                for k in AxisymSolution.PERIPHERY:
+                    est[k] = max(est[k], MAX_FLOOR * d[k])
+            est["relative"] = worst(estimated(est))
+            if est["relative"] <= tol:
+                est["method"] += f"; periphery maxima at least {MAX_FLOOR:g} x their last difference"
+                est["details"]["target"] = target
+                sol.setup_time = sum(s.setup_time for s in done.values())
+                sol.solve_time = time.perf_counter() - t0 - sol.setup_time
+                return sol
+            target *= 0.5 * tol / est["relative"]
+        raise ConvergenceError(f"{self.name}: the periphery maxima do not certify to {tol:g}")
+
+    def _solve(self, scene, n, level=0, guess=None, solver="auto", curved=None, **newton_opts):
+        if scene.regime != "steady":
+            raise Unsupported(f"backend {self.name!r} solves steady scenes")
+        curved = (self.degree == 2) if curved is None else bool(curved)
+        if curved and self.degree == 1:
+            raise ValidationError("curved geometry is for P2; P1 uses straight elements")
+        t0 = time.perf_counter()
+        mesh = mesh_for(scene, n, level)
+        sysm = MeridianSystem(scene, mesh, self.degree, curved)
+        t1 = time.perf_counter()
+        if scene.kinematics == "small":
+            xu, xp, info = sysm.solve_small(solver)
+            berr = info["backward_error"]
+            diag = {"solver": {"p": info["solver_p"], "u": info["solver_u"]}, "backward_error": berr}
+            berr, iters, message = max(berr.values()), 1, "linear solves verified by residual"
+        else:
+            warm = None if guess is None else guess.nodal_values_at(sysm.bp.doflocs)
+            xu, xp, info = sysm.solve_finite(lambda sc: MeridianSystem(sc, mesh, self.degree, curved), warm,
+                                             **newton_opts)
+            diag = {"newton_step": info["newton_step"], "continuation": info["continuation"],
+                    "warm_start": info.get("warm_start", False)}
+            berr, iters, message = info["backward_error"], info["iterations"], "Newton converged"
+        t2 = time.perf_counter()
+        diag["unknowns"] = int(sysm.N)
+        sol = AxisymSolution(scene, self.name, sysm, xu, xp,
+                             resolution={"n": n, "level": level, "elements": int(mesh.nel), "degree": self.degree,
+                                         "curved": curved, "unknowns": int(sysm.N), "h": 1.0 / (n * 2 ** level)},
+                             setup_time=t1 - t0, solve_time=t2 - t1, backward_error=berr, diagnostics=diag,
+                             message=message)
+        sol.iterations = iters
+        return sol

@@ -1,0 +1,215 @@
+"""Polynomial-preserving gradient recovery on meridian meshes (per region, parity at the axis).
+
+For a Lagrange P_k field (k = 1, 2) with nodal values v, the recovered gradient G_h v is a
+continuous P_k field *per region*, built from patch fits (Zhang–Naga PPR):
+
+* for every vertex x_v, the polynomial φ of degree k + 1 that fits the nodal values of a patch
+  by least squares (Gaussian weights of width ``WIDTH`` × the patch radius h_v, coordinates
+  scaled by h_v): the nodes of one ring of elements around x_v in its region; two rings when
+  x_v lies on the outer circle or the axis (one-sided patches) or one ring has fewer than
+  ``ncoef + 6`` nodes; one more when a fit is ill-conditioned. G_h v(x_v) = ∇φ(x_v);
+* P2 edge nodes: the mean of the two end vertices' ∇φ at the edge node;
+* a vertex on a lesion circle ψ = |x − c|² − a² = 0 is fitted from both sides (two rings of
+  the lesion's and the tissue's elements) with φ = P + χ ψ̃² m: P of degree k + 1, m of degree
+  k − 1, χ = 1 inside the lesion, ψ̃ = ψ/(2ah_v). The fields are C¹ across the circle and only
+  their second derivatives jump (the Lp jump), which χψ̃²m represents; its gradient vanishes on
+  the circle, so both sides get the same ∇φ there and the lesion side adds ∇(ψ̃²m) off it;
+* on the axis the parity of the field is imposed at the nodes: ∂ρ = 0 for the even fields p
+  and u_z, ∂z u_ρ = 0 for the odd u_ρ. (Fitting a patch together with its mirror image instead
+  widened the near-axis patches and was 4–5× less accurate next to the lesion's poles.)
+
+The fit reproduces polynomials of degree k + 1 (piecewise, across a circle: checked to
+rounding in tests/test_axisym.py), so G_h of the interpolant of a smooth field converges at
+order k + 1. For the Galerkin solution that needs supercloseness to the interpolant, which on
+these meshes (uniform refinements of an unstructured coarse mesh) fails at the coarse mesh's
+vertices: there G_h u_h converges at order k in the max norm (P2: 2.0–2.2 measured), with a
+constant 5–10× below the element gradient's; at P1 the recovered gradient converges at 2.
+The map v ↦ G_h v is linear: one sparse matrix, built once per mesh.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from edema_verify.meshing import AXIS, OUTER
+
+__all__ = ["PatchRecovery"]
+
+_EDGES = ((0, 1), (1, 2), (0, 2))         # scikit-fem's local edges of a triangle (P2 edge dofs 3, 4, 5)
+_COND = 1e-8                              # smallest singular value ratio of an accepted fit
+WIDTH = 0.5                               # Gaussian weights exp(−d²/(2 (WIDTH h)²)) of the patch nodes
+
+
+def _powers(k):
+    return [(a, n - a) for n in range(k + 1) for a in range(n, -1, -1)]
+
+
+def _vandermonde(xi, eta, powers):
+    return np.stack([xi ** a * eta ** b for a, b in powers], axis=-1)
+
+
+def _grad_monomials(xi, eta, powers):
+    """(∂ξ, ∂η) of the monomials at (ξ, η): shape xi.shape + (2, ncoef)."""
+    dx = [a * xi ** (a - 1) * eta ** b if a else 0.0 * xi for a, b in powers]
+    dy = [b * xi ** a * eta ** (b - 1) if b else 0.0 * xi for a, b in powers]
+    return np.stack([np.stack(dx, -1), np.stack(dy, -1)], axis=-2)
+
+
+class PatchRecovery:
+    """Recovered gradients (module docstring) of P_k fields on the dofs of ``basis`` (a scikit-fem
+    Basis of ElementTriP1/P2 on ``mesh``, a :class:`~edema_verify.meshing.MeridianMesh`).
+    :meth:`nodal` gives (∂ρ, ∂z) at every recovery node (a dof as seen from one region);
+    ``element_nodes`` (nloc, nel) indexes them per element, so the recovered gradient in element
+    e is Σ_l N_l · nodal[:, element_nodes[l, e]] with the element's own shape functions N_l."""
+
+    def __init__(self, mesh, basis, degree: int):
+        self.degree = degree
+        dofs = np.asarray(basis.element_dofs)                       # (nloc, nel)
+        X = np.asarray(basis.doflocs, dtype=float)                  # (2, nd)
+        nd, nel = X.shape[1], dofs.shape[1]
+        region = np.asarray(mesh.region)
+        nreg = int(region.max()) + 1
+        self.nd = nd
+        key = dofs * nreg + region[None, :]                         # recovery nodes: (dof, region) pairs
+        uniq, inv = np.unique(key.ravel(), return_inverse=True)
+        self.element_nodes = inv.reshape(dofs.shape)
+        self.node_dof, self.node_region = uniq // nreg, uniq % nreg
+        self.nrec = uniq.size
+        self.powers = _powers(degree + 1)
+        self.jump_powers = _powers(degree - 1)
+        nc = len(self.powers)
+        f, curve = np.asarray(mesh.facets), np.asarray(mesh.facet_curve)
+        outer = np.zeros(nd, bool)
+        outer[f[:, curve == OUTER].ravel()] = True
+        lesion_of = np.full(nd, -1)                                 # vertex on lesion circle i -> region i + 1
+        for c in np.unique(curve[curve > AXIS]):
+            lesion_of[f[:, curve == c].ravel()] = c - 1
+        axis = X[0] <= 0.0
+        B = sp.csr_matrix((np.ones(dofs.size), (np.tile(np.arange(nel), dofs.shape[0]), dofs.ravel())),
+                          shape=(nel, nd))                          # element -> its dofs
+        self._groups = []        # per fitted batch: (idx, C, centre, h, jump); jump: (zc, a, lesion region)
+        self._where = np.full((nd, nreg, 2), -1, dtype=np.int64)    # (v, r) -> (group, row)
+
+        def rings(el):
+            V = sp.csr_matrix((np.ones(3 * el.size), (np.tile(el, 3), dofs[:3, el].ravel())), shape=(nel, nd))
+            out = [sp.csr_matrix(V.T)]                              # vertex -> its elements in ``el``
+            for _ in range(2):
+                out.append(sp.csr_matrix((out[-1] @ V) @ V.T))
+            return [sp.csr_matrix(R @ B) for R in out], np.flatnonzero(np.diff(out[0].indptr) > 0)
+
+        for r in range(nreg):
+            sets, verts = rings(np.flatnonzero(region == r))
+            verts = verts[lesion_of[verts] < 0]                     # interface vertices: two-sided, below
+            level = np.where(outer[verts] | axis[verts] | (np.diff(sets[0].indptr)[verts] < nc + 6), 1, 0)
+            self._fit_all(X, sets, verts, level, [r], None)
+        for les in np.unique(lesion_of[lesion_of >= 0]):
+            circle = mesh.curves[les + 1]
+            sets, _ = rings(np.flatnonzero((region == 0) | (region == les)))
+            verts = np.flatnonzero(lesion_of == les)
+            self._fit_all(X, sets, verts, np.ones(verts.size, int), [0, les], (circle.zc, circle.r, les))
+        self._operators(X, dofs, region)
+
+    # ---- the fits ---------------------------------------------------------------
+    def _fit_all(self, X, sets, verts, level, regions, jump):
+        """Fit every vertex at its ring level, moving ill-conditioned ones one ring out."""
+        while verts.size:
+            bad = np.zeros(verts.size, bool)
+            for lev in np.unique(level):
+                sel = np.flatnonzero(level == lev)
+                bad[sel] = ~self._fit(X, sets[lev], verts[sel], regions, jump)
+            verts, level = verts[bad], level[bad] + 1
+            if np.any(level > 2):
+                raise ValueError(f"gradient recovery: no well-conditioned patch around vertices "
+                                 f"{X[:, verts[level > 2][:3]].T.tolist()}")
+
+    def _basis(self, D, h, jump, P):
+        """Fit basis at the patch nodes (m, n, ncoef): monomials of the scaled offsets D (m, 2, n),
+        and for an interface patch χψ̃²·(monomials of degree k − 1) at the node positions P."""
+        xi, eta = D[:, 0] / h[:, None], D[:, 1] / h[:, None]
+        V = _vandermonde(xi, eta, self.powers)
+        if jump is None:
+            return V
+        zc, a, _ = jump
+        psi = (P[:, 0] ** 2 + (P[:, 1] - zc) ** 2 - a * a) / (2.0 * a * h[:, None])
+        chi = (psi < 0).astype(float)
+        return np.concatenate([V, (chi * psi * psi)[..., None] * _vandermonde(xi, eta, self.jump_powers)], -1)
+
+    def _fit(self, X, nodes, verts, regions, jump):
+        """Least-squares fits (batched by patch size) for ``verts``; returns which succeeded."""
+        lists = [nodes.indices[nodes.indptr[v]:nodes.indptr[v + 1]] for v in verts]
+        sizes = np.array([len(l) for l in lists])
+        ok = np.zeros(verts.size, bool)
+        nc = len(self.powers) + (0 if jump is None else len(self.jump_powers))
+        for n in np.unique(sizes):
+            g = np.flatnonzero(sizes == n)
+            if n < nc:
+                continue
+            idx = np.stack([lists[i] for i in g])                  # (m, n)
+            c0 = X[:, verts[g]].T[:, :, None]                       # (m, 2, 1)
+            P = X[:, idx].transpose(1, 0, 2)                        # (m, 2, n)
+            D = P - c0
+            h = np.max(np.hypot(D[:, 0], D[:, 1]), axis=1)          # (m,)
+            sw = np.exp(-0.5 * (np.hypot(D[:, 0], D[:, 1]) / (WIDTH * h[:, None])) ** 2)   # √weights (m, n)
+            U, s, Wt = np.linalg.svd(sw[..., None] * self._basis(D, h, jump, P), full_matrices=False)
+            good = s[:, -1] >= _COND * s[:, 0]
+            C = np.einsum("mji,mj,mnj->min", Wt, 1.0 / s, U) * sw[:, None, :]     # weighted pinv: (m, nc, n)
+            j = np.flatnonzero(good)
+            for r in regions:
+                self._where[verts[g[j]], r] = np.stack([np.full(j.size, len(self._groups)), np.arange(j.size)], -1)
+            self._groups.append((idx[j], C[j], c0[j, :, 0], h[j], jump))
+            ok[g] = good
+        return ok
+
+    def _target_gradients(self, x, c0, h, jump, lesion_side):
+        """∇ of the fit basis at targets x (nt, 2) of patches (c0, h): (nt, 2, ncoef)."""
+        xi = (x - c0) / h[:, None]
+        g = _grad_monomials(xi[:, 0], xi[:, 1], self.powers) / h[:, None, None]
+        if jump is None:
+            return g
+        zc, a, _ = jump
+        psi = (x[:, 0] ** 2 + (x[:, 1] - zc) ** 2 - a * a) / (2.0 * a * h)
+        dpsi = np.stack([x[:, 0], x[:, 1] - zc], -1) / (a * h)[:, None]                # (nt, 2)
+        m = _vandermonde(xi[:, 0], xi[:, 1], self.jump_powers)                          # (nt, nj)
+        dm = _grad_monomials(xi[:, 0], xi[:, 1], self.jump_powers) / h[:, None, None]   # (nt, 2, nj)
+        gj = 2.0 * (psi[:, None] * dpsi)[:, :, None] * m[:, None, :] + (psi * psi)[:, None, None] * dm
+        return np.concatenate([g, gj * lesion_side[:, None, None]], -1)
+
+    def _operators(self, X, dofs, region):
+        """The sparse maps nodal values -> recovered gradients at the recovery nodes, per parity."""
+        targets = []                                                # (recovery node, patch vertex, factor)
+        for l in range(3):
+            targets.append((self.element_nodes[l], dofs[l], 1.0))
+        if dofs.shape[0] == 6:
+            for l, (a, b) in zip(range(3, 6), _EDGES):
+                targets.append((self.element_nodes[l], dofs[a], 0.5))
+                targets.append((self.element_nodes[l], dofs[b], 0.5))
+        node, vert, fac = (np.concatenate([np.broadcast_to(t[i], t[0].shape).ravel() for t in targets])
+                           for i in range(3))
+        reg = np.tile(region, len(targets))
+        _, first = np.unique(node * (X.shape[1] + 1) + vert, return_index=True)   # one per (node, patch)
+        node, vert, fac, reg = node[first], vert[first], fac[first], reg[first]
+        xn = X[:, self.node_dof[node]].T
+        loc = self._where[vert, reg]                                # (ntarget, 2)
+        rows, cols, vals = [], [], []
+        for gi, (idx, C, c0, h, jump) in enumerate(self._groups):
+            t = np.flatnonzero(loc[:, 0] == gi)
+            if t.size == 0:
+                continue
+            j = loc[t, 1]
+            side = np.zeros(t.size) if jump is None else (reg[t] == jump[2]).astype(float)
+            g = self._target_gradients(xn[t], c0[j], h[j], jump, side)                  # (nt, 2, nc)
+            w = np.einsum("tac,tcn->tan", g, C[j]) * fac[t][:, None, None]             # (nt, 2, n)
+            rows.append(np.broadcast_to((2 * node[t])[:, None, None] + np.arange(2)[None, :, None], w.shape).ravel())
+            cols.append(np.broadcast_to(idx[j][:, None, :], w.shape).ravel())
+            vals.append(w.ravel())
+        self._weights = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                      shape=(2 * self.nrec, self.nd))
+        self._on_axis = X[0, self.node_dof] <= 0.0
+
+    # ---- use ------------------------------------------------------------------------
+    def nodal(self, values, parity: int):
+        """Recovered (∂ρ, ∂z), shape (2, nrec), of the nodal ``values`` (nd,) of a field of the given
+        parity in ρ (+1 even: ∂ρ = 0 on the axis; −1 odd: ∂z = 0 there, set at the axis nodes)."""
+        g = (self._weights @ np.asarray(values, dtype=float)).reshape(self.nrec, 2).T
+        g[0 if parity > 0 else 1, self._on_axis] = 0.0
+        return g

@@ -35,10 +35,14 @@ BUILTIN = {
     "fem": "edema_verify.backends.fem:FEMBackend",
     "fem-p1": "edema_verify.backends.fem:FEMBackend",
     "spectral": "edema_verify.backends.spectral:SpectralBackend",
+    "axisym": "edema_verify.backends.axisym:AxisymBackend",
+    "axisym-p1": "edema_verify.backends.axisym:AxisymBackend",
 }
 BACKENDS = BUILTIN          # the name the first wave used
 #: constructor arguments of registry entries that share a class
-CONFIG = {"fem": {"degree": 2}, "fem-p1": {"degree": 1}}
+CONFIG = {"fem": {"degree": 2}, "fem-p1": {"degree": 1}, "axisym": {"degree": 2}, "axisym-p1": {"degree": 1}}
+#: geometry of the built-ins that are not radial (known without importing them)
+GEOMETRY = {"axisym": "axisymmetric", "axisym-p1": "axisymmetric"}
 
 _cache: dict = {}
 _lock = threading.Lock()
@@ -53,9 +57,15 @@ def _entry_points() -> dict:
         return {}
 
 
-def backend_names() -> list:
-    """Built-in names, then installed plug-ins (entry points), in that order."""
-    return list(BUILTIN) + sorted(n for n in _entry_points() if n not in BUILTIN)
+def backend_names(geometry=None) -> list:
+    """Built-in names, then installed plug-ins (entry points), in that order; with ``geometry``
+    ("radial", "axisymmetric", "3d") only those that serve it (a plug-in is loaded to ask)."""
+    names = list(BUILTIN) + sorted(n for n in _entry_points() if n not in BUILTIN)
+    if geometry is None:
+        return names
+    from .backends.base import served
+    return [n for n in names if (GEOMETRY.get(n, "radial") == geometry if n in BUILTIN
+                                 else any(g == geometry for _, _, g in served(get_backend(n).serves)))]
 
 
 def _load(spec: str):
@@ -147,8 +157,9 @@ def solve(scene, backend: str = "fd", *, n=None, tol=None, **options):
     ------
     ValidationError, Unsupported, ConvergenceError
     """
+    from .lesions import LesionScene
     if isinstance(scene, str):
         scene = named_scene(scene)
-    if not isinstance(scene, Scene):
-        raise ValidationError(f"scene must be a Scene or a scene name, got {type(scene).__name__}")
+    if not isinstance(scene, (Scene, LesionScene)):
+        raise ValidationError(f"scene must be a Scene, a LesionScene or a scene name, got {type(scene).__name__}")
     return get_backend(backend).solve(scene, n=n, tol=tol, **options)

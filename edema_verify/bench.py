@@ -279,7 +279,7 @@ def run_bench(out="edema-bench", only=None, backends=None, tiny=False, progress=
     if not str(out).strip():
         raise ValidationError("--out must name a folder (got an empty name)")
     studies = list(only or STUDIES)
-    backends = list(backends or backend_names())
+    backends = list(backends or backend_names("radial"))
     for b in backends:
         get_backend(b)
     out = os.path.abspath(out)

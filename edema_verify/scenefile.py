@@ -13,6 +13,21 @@ and exactly one of two tables:
 * ``[dimensionless]``: the ``--set`` keys, plus ``Lp`` and ``R_damage`` as lists
   for any number of layers.
 
+A file with one or more ``[[lesion]]`` tables states a lesion scene
+(:class:`~edema_verify.lesions.LesionScene`: the unit ball, Lp̄ = the table's ``Lp``
+outside every lesion). Each lesion has ``Lp``, ``radius`` (a sphere) or ``radii``
+(semi-axes along x, y, z), and ``centre = [x, y, z]`` or ``d`` (centre (0, 0, d)); in
+m and Pa⁻¹ s⁻¹ with ``[si]``, dimensionless with ``[dimensionless]`` (which then takes
+``Y``, ``gamma``, ``lam``, ``mu``, ``Lp`` only), e.g.::
+
+    kinematics = "small"
+    [dimensionless]
+    Lp = 0.1
+    [[lesion]]
+    d = 0.3
+    radius = 0.2
+    Lp = 10
+
 Keys missing from the table come from the preset (``table2`` is the paper's
 Table 2: H = 1 cm, K = 1e-12 m² Pa⁻¹ s⁻¹, μ_s = 216 Pa, λ_s = 505 Pa, Y = 1000 Pa,
 Lp = 1e-7 (damaged) / 1e-9 (healthy) Pa⁻¹ s⁻¹ inside / outside R_damage = 2 mm;
@@ -30,7 +45,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import ValidationError
-from .scene import SCENES, Scales, Scene, apply_settings, from_dimensional
+from .scene import SCENES, Scales, Scene, apply_settings, check_setting, from_dimensional
 
 __all__ = ["SceneSpec", "resolve_scene", "load_scene_file", "PRESETS", "TABLE2", "Units", "SI_UNITS"]
 
@@ -39,14 +54,16 @@ SI_UNITS = {"H": "m", "K": "m^2 Pa^-1 s^-1", "mu_s": "Pa", "lam_s": "Pa", "Y": "
 TABLE2 = {"H": 0.01, "K": 1e-12, "mu_s": 216.0, "lam_s": 505.0, "Y": 1000.0, "Lp": [1e-7, 1e-9],
           "R_damage": [0.002], "Gamma": 1e-10, "t_end": 3600.0}
 PRESETS = ("fig3", "fig5", "table2")
-_TOP = ("preset", "name", "kinematics", "regime", "si", "dimensionless")
+_TOP = ("preset", "name", "kinematics", "regime", "si", "dimensionless", "lesion")
+_LESION_KEYS = ("centre", "d", "radius", "radii", "Lp", "name")
+_LESION_DIMENSIONLESS = ("Y", "gamma", "lam", "mu", "Lp")
 
 
 @dataclass
 class SceneSpec:
     """A resolved scene: the dimensionless ``scene``, its SI ``scales`` (None when the scene
     was given dimensionless), a ``label`` for records and the ``si`` inputs, if any."""
-    scene: Scene
+    scene: "Scene | LesionScene"
     scales: Optional[Scales]
     label: str
     si: Optional[dict] = None
@@ -105,6 +122,132 @@ def _si_scene(si: dict, kinematics, regime, name, where):
     return scene, scales, vals
 
 
+def _number(where, what, v, unit=""):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ValidationError(f"{where}: {what} must be a finite number{' in ' + unit if unit else ''}, got {v!r}")
+    return float(v)
+
+
+def _lesions(items, where, si: bool):
+    """Lesion objects of the ``[[lesion]]`` tables (lengths in m and Lp in Pa⁻¹ s⁻¹ when ``si``)."""
+    from .lesions import Lesion
+    if not isinstance(items, list) or not items or not all(isinstance(t, dict) for t in items):
+        raise ValidationError(f"{where}: lesion must be an array of tables ([[lesion]])")
+    m, lp = (" m", SI_UNITS["Lp"]) if si else ("", "")
+    out = []
+    for i, t in enumerate(items):
+        at = f"{where}: [[lesion]] {i}"
+        bad = [k for k in t if k not in _LESION_KEYS]
+        if bad:
+            raise ValidationError(f"{at}: unknown key {bad[0]!r}; allowed: {', '.join(_LESION_KEYS)}")
+        if ("centre" in t) == ("d" in t):
+            raise ValidationError(f"{at}: give centre = [x, y, z] or d (centre (0, 0, d)), one of them")
+        if "Lp" not in t:
+            raise ValidationError(f"{at}: needs Lp{' [' + lp + ']' if si else ''}")
+        if "centre" in t:
+            c = t["centre"]
+            if not isinstance(c, list) or len(c) != 3:
+                raise ValidationError(f"{at}: centre must be a list of 3 numbers{m}, got {c!r}")
+            centre = tuple(_number(at, "centre", v, m.strip()) for v in c)
+        else:
+            centre = (0.0, 0.0, _number(at, "d", t["d"], m.strip()))
+        radius = radii = None
+        if "radius" in t:
+            radius = _number(at, "radius", t["radius"], m.strip())
+        if "radii" in t:
+            r = t["radii"]
+            if not isinstance(r, list) or len(r) != 3:
+                raise ValidationError(f"{at}: radii must be a list of 3 semi-axes{m}, got {r!r}")
+            radii = tuple(_number(at, "radii", v, m.strip()) for v in r)
+        try:
+            out.append(Lesion(centre=centre, radius=radius, radii=radii, Lp=_number(at, "Lp", t["Lp"], lp),
+                              name=str(t.get("name", f"lesion {i}"))))
+        except ValidationError as exc:
+            raise ValidationError(f"{at}: {exc}") from None
+    return tuple(out)
+
+
+def _lesion_file(data, where, name, settings) -> "SceneSpec":
+    """The LesionScene of a scene file with ``[[lesion]]`` tables."""
+    from .lesions import LesionScene, from_dimensional as lesion_from_dimensional
+    if data.get("preset") not in (None, "table2"):
+        raise ValidationError(f"{where}: a lesion scene takes preset = 'table2' or none, got {data['preset']!r}")
+    kin = data.get("kinematics", "finite")
+    regime = data.get("regime", "steady")
+    if regime != "steady":
+        raise ValidationError(f"{where}: lesion scenes are steady (regime = 'steady'), got {regime!r}")
+    settings = dict(settings or {})
+    bad = [k for k in settings if k not in _LESION_DIMENSIONLESS + ("kinematics",)]
+    if bad:
+        raise ValidationError(f"--set {bad[0]} does not apply to a lesion scene; allowed: "
+                              f"{', '.join(_LESION_DIMENSIONLESS + ('kinematics',))}")
+    if "kinematics" in settings:
+        kin = check_setting("kinematics", settings.pop("kinematics"))
+    if "si" in data or data.get("preset") == "table2":
+        base = {k: v for k, v in TABLE2.items() if k not in ("Lp", "R_damage", "t_end")} \
+            if data.get("preset") == "table2" else {}
+        if data.get("preset") == "table2":
+            base["Lp"] = TABLE2["Lp"][-1]
+        si_in = data.get("si", {})
+        bad = [k for k in si_in if k not in SI_UNITS or k in ("R_damage", "t_end")]
+        if bad:
+            raise ValidationError(f"{where}: [si] key {bad[0]!r} does not apply to a lesion scene; allowed: "
+                                  + ", ".join(f"{k} [{SI_UNITS[k]}]" for k in ("H", "K", "mu_s", "lam_s", "Y",
+                                                                                "Lp", "Gamma")))
+        base.update(si_in)
+        missing = [k for k in ("H", "K", "mu_s", "lam_s", "Y", "Lp", "Gamma") if k not in base]
+        if missing:
+            raise ValidationError(f"{where}: [si] needs {', '.join(f'{k} [{SI_UNITS[k]}]' for k in missing)}")
+        vals = {}
+        for k in ("H", "K", "mu_s", "lam_s", "Y", "Lp", "Gamma"):
+            v = base[k]
+            if k == "Gamma" and isinstance(v, str) and v.strip().lower() in ("inf", "infinity"):
+                vals[k] = math.inf
+                continue
+            if k == "Lp" and isinstance(v, list):
+                raise ValidationError(f"{where}: [si] Lp of a lesion scene is the tissue's, one number "
+                                      f"in {SI_UNITS['Lp']} (each lesion carries its own)")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
+                raise ValidationError(f"{where}: [si] {k} must be a number in {SI_UNITS[k]}, got {v!r}")
+            vals[k] = float(v)
+        lesions = _lesions(data["lesion"], where, si=True)
+        try:
+            scene, scales = lesion_from_dimensional(H=vals["H"], K=vals["K"], mu_s=vals["mu_s"],
+                                                    lam_s=vals["lam_s"], Y=vals["Y"], Lp_tissue=vals["Lp"],
+                                                    Gamma=vals["Gamma"], lesions=lesions, kinematics=kin,
+                                                    name=name)
+        except ValidationError as exc:
+            raise ValidationError(f"{where}: {exc}") from None
+        si = dict(vals, lesions=[{"centre": list(L.centre), "radius": L.radius, "radii": L.radii, "Lp": L.Lp}
+                                 for L in lesions])
+    else:
+        table = dict(data.get("dimensionless", {}))
+        bad = [k for k in table if k not in _LESION_DIMENSIONLESS]
+        if bad:
+            raise ValidationError(f"{where}: [dimensionless] key {bad[0]!r} does not apply to a lesion scene; "
+                                  f"allowed: {', '.join(_LESION_DIMENSIONLESS)}")
+        kw = {"Y": 1.0, "gamma": 1.0, "lam": 0.5, "mu": 0.25, "Lp": 0.1}
+        try:
+            kw.update({k: check_setting(k, v) for k, v in table.items()})
+        except ValidationError as exc:
+            raise ValidationError(f"{where}: [dimensionless] {exc}") from None
+        lesions = _lesions(data["lesion"], where, si=False)
+        try:
+            scene = LesionScene(name=name, kinematics=kin, Lp_tissue=kw.pop("Lp"), lesions=lesions, **kw)
+        except ValidationError as exc:
+            raise ValidationError(f"{where}: {exc}") from None
+        scales = si = None
+    if settings:
+        kw = {k: check_setting(k, v) for k, v in settings.items()}
+        if "Lp" in kw:
+            kw["Lp_tissue"] = kw.pop("Lp")
+        try:
+            scene = scene.replace(**kw)
+        except ValidationError as exc:
+            raise ValidationError(f"--set on {where}: {exc}") from None
+    return SceneSpec(scene, scales, name, si)
+
+
 def _dimensionless_scene(base: dict, table: dict, where):
     kw = dict(base)
     settings = {}
@@ -154,6 +297,11 @@ def load_scene_file(path, settings=None) -> SceneSpec:
     if preset is not None and preset not in PRESETS:
         raise ValidationError(f"{where}: preset must be one of {', '.join(PRESETS)}, got {preset!r}")
     name = str(data.get("name", os.path.splitext(os.path.basename(where))[0]))
+    if "lesion" in data:
+        for key, allowed in (("kinematics", ("finite", "small")),):
+            if key in data and data[key] not in allowed:
+                raise ValidationError(f"{where}: {key} must be {' or '.join(allowed)}, got {data[key]!r}")
+        return _lesion_file(data, where, name, settings)
     for key, allowed in (("kinematics", ("finite", "small")), ("regime", ("steady", "dynamic"))):
         if key in data and data[key] not in allowed:
             raise ValidationError(f"{where}: {key} must be {' or '.join(allowed)}, got {data[key]!r}")
@@ -216,11 +364,13 @@ def resolve_scene(name=None, scene_file=None, settings=None) -> SceneSpec:
 
 #: the physical dimension of every reported quantity and scene parameter that has one (anything else
 #: is unitless: J, strains, stretches); scene parameters under their Scene and map names
-_DIMENSION = {**dict.fromkeys(("R", "u", "f", "R_damage", "edges", "H"), "length"),
+_DIMENSION = {**dict.fromkeys(("R", "u", "f", "R_damage", "edges", "H", "rho", "z", "x", "y", "u_rho", "u_z", "u_x", "u_y",
+                                "u_theta", "d", "a"), "length"),
               **dict.fromkeys(("p", "p0", "compressive_stress_r", "compressive_stress_t", "max_compressive_stress_r",
-                               "max_compressive_stress_t", "Y", "lam", "mu"), "pressure"),
+                               "max_compressive_stress_t", "Y", "lam", "mu", "principal_compressive_stress",
+                               "max_compressive_stress"), "pressure"),
               **dict.fromkeys(("t", "t_ss", "t_end"), "time"), "outflow": "velocity",
-              **dict.fromkeys(("Lp", "Lp_damaged", "Lp_healthy"), "permeability"), "gamma": "conductance",
+              **dict.fromkeys(("Lp", "Lp_damaged", "Lp_healthy", "Lp_tissue", "Lp_lesion"), "permeability"), "gamma": "conductance",
               "fold": "pressure"}            # the map's Ȳ at a fold
 #: per dimension: the SI unit; and the unit figures and tables show instead, with its size in SI units
 _SI_UNIT = {"length": "m", "pressure": "Pa", "time": "s", "velocity": "m s^-1", "permeability": "Pa^-1 s^-1",
@@ -324,7 +474,10 @@ class Units:
                 out[k] = conv(k, rec[k])
         out["units"] = {k: (self.si(k) or (None, "1"))[1] for k in
                         ("R", "u", "f", "p", "compressive_stress_r", "compressive_stress_t", "t", "t_ss", "outflow",
-                         "J", "strain_r", "strain_t", "max_stretch_r", "max_stretch_t")}
+                         "J", "strain_r", "strain_t", "max_stretch_r", "max_stretch_t",
+                         *(k for k in rec["at"] if k != "R"), *rec.get("periphery", {}))}
+        if "periphery_at" in rec:
+            out["periphery_at"] = {k: conv("R", v) for k, v in rec["periphery_at"].items()}
         L, P, T = self.scales.length, self.scales.pressure, self.scales.time
         out["scales"] = {"length": L, "pressure": P, "time": T}
         return out

@@ -200,7 +200,7 @@ def run_stress(executor=None, quick=False, backends=None, tol=TOL, progress=Fals
     10 cases on stderr; a callable is called as ``progress(cases done, cases)`` after each case."""
     import sys
     from .api import backend_names
-    backends = list(backends or backend_names())
+    backends = list(backends or backend_names("radial"))
     cases = stress_cases(quick, kinematics, every)
     mapper = map if executor is None else executor.map
     out, t0 = [], time.perf_counter()

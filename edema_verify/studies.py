@@ -186,7 +186,7 @@ def supported_pairs(backends=None):
     from .api import backend_names, get_backend
     from .manufactured import cases
     pairs = []
-    for b in backends or backend_names():
+    for b in backends or backend_names("radial"):
         be = get_backend(b)
         b = b if isinstance(b, str) else be
         if not getattr(be, "forcing", True) or getattr(be, "adaptive", False):

@@ -36,7 +36,8 @@ def register(sub):
     g = s.add_mutually_exclusive_group()
     g.add_argument("--n", type=int)
     g.add_argument("--tol", type=float)
-    s.add_argument("--at", help="comma-separated R (dimensionless, or m with --units si)")
+    s.add_argument("--at", help="comma-separated R (dimensionless, or m with --units si); lesion scenes: "
+                                "points rho,z (or x,y,z) separated by ';'")
     s.add_argument("--times", help="comma-separated t (dimensionless, or s with --units si)")
     s.add_argument("--units", choices=("dimensionless", "si"), default="dimensionless")
     s.add_argument("--json", action="store_true")
@@ -87,7 +88,7 @@ def register(sub):
 
 def _backends_arg(args):
     from .api import backend_names, get_backend
-    names = args.backend or backend_names()
+    names = args.backend or backend_names("radial")
     for b in names:
         get_backend(b)
     return names
@@ -320,6 +321,45 @@ def _map(args):
     return 0
 
 
+def _solve_lesion(args, spec, units) -> int:
+    """``solve`` on a lesion scene: ``--at`` points ρ,z (or x,y,z) separated by ';'."""
+    from .api import get_backend
+    from .lesion_records import lesion_record, parse_points
+    scene = spec.scene
+    if args.times:
+        raise ValidationError("--times applies to dynamic scenes only (lesion scenes are steady)")
+    at = parse_points(args.at, scene.geometry) if args.at else None
+    if units is not None and at is not None:
+        at = units.points(at)
+    be = get_backend(args.backend)
+    be.check(scene)
+    t0 = time.perf_counter()
+    sol = be.solve(scene, n=args.n, tol=args.tol)
+    wall = time.perf_counter() - t0
+    rec = lesion_record(sol, spec.label, args.backend, at, wall, units=units)
+    if args.json:
+        print(json.dumps(rec))
+        return 0
+    d = rec["diagnostics"]
+    print(f"{spec.label} / {args.backend}: converged in {wall:.3f} s (resolution {d.get('resolution')})")
+    est = d.get("error_estimate")
+    if est:
+        print(f"certified relative error ≤ {est['relative']:.2e} in every reported quantity ({est['method']})")
+    a = rec["at"]
+    cols = [c for c in ("rho", "x", "y", "z") if c in a]
+    unit = lambda k: f" [{rec['units'][k]}]" if "units" in rec else ""
+    print(" ".join(f"{c + unit(c):>12}" for c in cols)
+          + "".join(f" {k + unit(k):>15}" for k in ("p", "u", "J", "principal_stretch")))
+    for i in range(len(a["p"])):
+        print(" ".join(f"{a[c][i]:12.6g}" for c in cols)
+              + "".join(f" {a[k][i]:15.8g}" for k in ("p", "u", "J", "principal_stretch")))
+    for k, v in rec["periphery"].items():
+        where = ", ".join(f"{x:.4g}" for x in rec["periphery_at"][k])
+        print(f"periphery: {k} = {v:.6g} at ({where})")
+    print(f"outflow (per unit solid angle): {rec['outflow']:.8g}{unit('outflow')}")
+    return 0
+
+
 def _solve(args) -> int:
     import math
     from .cliargs import floats, scene_from_args
@@ -337,6 +377,8 @@ def _solve(args) -> int:
         if spec.scales is None:
             raise ValidationError("--units si needs a scene in SI units (--scene table2 or a --scene-file with [si])")
         units = Units(spec.scales)
+    if getattr(scene, "geometry", "radial") != "radial":
+        return _solve_lesion(args, spec, units)
     at = floats(args.at, "--at") if args.at else None
     times = floats(args.times, "--times") if args.times else None
     if units is not None:

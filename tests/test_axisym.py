@@ -177,7 +177,7 @@ RADIAL = {"max_compressive_stress_r": "compressive_stress_r", "max_compressive_s
           "max_stretch_r": "stretch_r", "max_stretch_t": "stretch_t"}
 
 
-@pytest.mark.parametrize("G", [1.0, math.inf])
+@pytest.mark.parametrize("G", [1.0, pytest.param(math.inf, marks=pytest.mark.slow)])   # Γ̄ = ∞: 55 s
 def test_d0_agrees_with_spectral_within_the_estimate(G):
     from edema_verify.api import solve
     sc = scene(gamma=G)
@@ -372,6 +372,7 @@ def test_manufactured_forcing_checks_against_the_paper():
 
 
 @pytest.mark.convergence
+@pytest.mark.slow
 def test_curved_elements_keep_p2_third_order_a_polygonal_interface_does_not():
     """The exact radial solution at d = 0 (p″ jumps at the lesion): isoparametric P2 converges at 3 in L²;
     the same meshes with the lesion circle's edges straight converge at 2."""

@@ -70,7 +70,7 @@ def build_report(out="edema-report", quick=False, spec=None, backends=None, exec
     from ..errors import ValidationError
     from ..parallel import process_pool
     from ..output import atomic_directory
-    backends = list(backends or backend_names())
+    backends = list(backends or backend_names("radial"))
     for b in backends:
         get_backend(b)
     if sections is not None:

@@ -152,3 +152,18 @@ def test_radial_verbs_leave_axisym_out():
     from edema_verify.api import backend_names
     assert "axisym" in backend_names() and "axisym" in backend_names("axisymmetric")
     assert "axisym" not in backend_names("radial") and "fd" in backend_names("radial")
+
+
+def test_report_on_a_lesion_scene_builds_the_lesion_section_only(tmp_path):
+    from edema_verify.report import build_report
+    spec = load_scene_file(write(tmp_path, OFF.replace('gamma = "inf"', "gamma = 1")))
+    out = tmp_path / "rep"
+    summary = build_report(out=str(out), quick=True, spec=spec)
+    assert summary["sections"] == ["lesion", "environment"]
+    md = (out / "report.md").read_text()
+    assert "radial scenes only (the scene is axisymmetric)" in md and "every estimate holds" in md
+    for f in ("lesion_meridian.png", "lesion_offsets.png", "lesion_offsets_meridian.png", "lesion_exact.csv"):
+        assert (out / f).stat().st_size > 1000, f
+    import csv
+    rows = list(csv.DictReader(open(out / "lesion_exact.csv")))
+    assert rows and all(float(r["true_error"]) <= float(r["estimate"]) for r in rows)

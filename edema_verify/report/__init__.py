@@ -70,7 +70,8 @@ def build_report(out="edema-report", quick=False, spec=None, backends=None, exec
     from ..errors import ValidationError
     from ..parallel import process_pool
     from ..output import atomic_directory
-    backends = list(backends or backend_names("radial"))
+    geometry = "radial" if spec is None else getattr(spec.scene, "geometry", "radial")
+    backends = list(backends or backend_names(geometry))
     for b in backends:
         get_backend(b)
     if sections is not None:

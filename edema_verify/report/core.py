@@ -54,6 +54,8 @@ class Section:
     regime_note = ""
     #: the reason, when the section belongs to the paper report only
     paper_only: Optional[str] = None
+    #: the scene geometries the section serves (None: any)
+    geometries: Optional[tuple] = ("radial",)
 
     def leave_out(self, ctx) -> Optional[str]:
         """Why the section does not apply to the run's scene (None: it applies); the paper
@@ -62,6 +64,9 @@ class Section:
             return None
         if self.paper_only:
             return self.paper_only
+        g = getattr(ctx.scene, "geometry", "radial")
+        if self.geometries is not None and g not in self.geometries:
+            return f"radial scenes only (the scene is {g})"
         if self.regime and ctx.scene.regime != self.regime:
             return f"the scene is {ctx.scene.regime}" + (f" ({self.regime_note})" if self.regime_note else "")
         return self.why_not(ctx.scene)

@@ -9,6 +9,7 @@ from .damage import DamageMap, Existence
 from .dynamics import Dynamics
 from .environment import Environment
 from .exact import ExactComparison
+from .lesion import LesionAnswers
 from .periphery import Periphery
 from .profiles import Profiles, SmallStrainCounterpart
 from .scaling import Scaling
@@ -18,4 +19,4 @@ from .workprecision import WorkPrecision
 #: every section, in report order (each decides for itself whether it applies)
 ORDER = [Profiles, SmallStrainCounterpart, Periphery, Dynamics, Comparison, DynamicComparison, ExactComparison,
          WorkPrecision, Certification, DynamicCertification, Scaling, Stress, Convergence, DamageMap, Existence,
-         Claims, Environment]
+         LesionAnswers, Claims, Environment]

@@ -9,6 +9,7 @@ class Environment(Section):
     title = "Environment"
     needs = "nothing"
     cost = (0.1, 0.1)
+    geometries = None
 
     def build(self, ctx):
         from ...machine import environment

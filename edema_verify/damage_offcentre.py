@@ -33,7 +33,7 @@ import numpy as np
 from .lesions import LesionScene
 
 __all__ = ["classify", "offcentre_scene", "offcentre_rows", "dominance", "markdown_table", "DEFAULTS", "D_VALUES",
-           "GAMMAS", "LP_LESIONS"]
+           "GAMMAS", "LP_LESIONS", "offcentre_row"]
 
 DEFAULTS = dict(a=0.2, Lp_tissue=0.1, lam=0.5, mu=0.25, Y=1.0)
 D_VALUES = tuple(round(0.1 * i, 10) for i in range(8))          # 0, 0.1, ..., 0.7
@@ -101,27 +101,36 @@ def offcentre_rows(d_values=D_VALUES, gammas=GAMMAS, Lp_lesions=LP_LESIONS, tol=
     for G in gammas:
         for L in Lp_lesions:
             for d in d_values:
-                sc = offcentre_scene(d, G, L, kinematics, **scene_kw)
-                a = sc.lesions[0].radius
-                t0 = time.perf_counter()
-                if d == 0.0 and radial_at_centre:
-                    per, loc, est, res, how = _radial_row(sc, tol)
-                else:
-                    sol = backend.solve(sc, tol=tol)
-                    per, loc, est = sol.periphery(), sol.periphery_locations(), sol.error_estimate
-                    res, how = sol.resolution.get("elements"), backend.name
-                row = {"gamma": G, "Lp_lesion": L, "d": d, "kinematics": kinematics, "tol": tol, "method": how,
-                       "wall_time": time.perf_counter() - t0, "elements": res, "estimate": est["relative"]}
-                for key, tag in (("max_compressive_stress", "compression"), ("max_stretch", "stretch")):
-                    x = loc[key]
-                    row[tag] = per[key]
-                    row[tag + "_estimate"] = est[key]
-                    row[tag + "_rho"], row[tag + "_z"] = float(np.hypot(x[0], x[1])), float(x[2])
-                    row[tag + "_where"] = classify((row[tag + "_rho"], row[tag + "_z"]), a, d)
-                rows.append(row)
+                rows.append(offcentre_row(d, G, L, tol, kinematics, backend, radial_at_centre, **scene_kw))
                 if progress is not None:
-                    progress(row)
+                    progress(rows[-1])
     return dominance(rows)
+
+
+def offcentre_row(d, gamma, Lp_lesion, tol=1e-2, kinematics="finite", backend=None, radial_at_centre=True,
+                  **scene_kw) -> dict:
+    """One row of :func:`offcentre_rows` (a verified solve, or the solver's error raised)."""
+    if backend is None:
+        from .backends.axisym import AxisymBackend
+        backend = AxisymBackend(2)
+    sc = offcentre_scene(d, gamma, Lp_lesion, kinematics, **scene_kw)
+    a = sc.lesions[0].radius
+    t0 = time.perf_counter()
+    if d == 0.0 and radial_at_centre:
+        per, loc, est, res, how = _radial_row(sc, tol)
+    else:
+        sol = backend.solve(sc, tol=tol)
+        per, loc, est = sol.periphery(), sol.periphery_locations(), sol.error_estimate
+        res, how = sol.resolution.get("elements"), backend.name
+    row = {"gamma": gamma, "Lp_lesion": Lp_lesion, "d": d, "kinematics": kinematics, "tol": tol, "method": how,
+           "wall_time": time.perf_counter() - t0, "elements": res, "estimate": est["relative"]}
+    for key, tag in (("max_compressive_stress", "compression"), ("max_stretch", "stretch")):
+        x = loc[key]
+        row[tag] = per[key]
+        row[tag + "_estimate"] = est[key]
+        row[tag + "_rho"], row[tag + "_z"] = float(np.hypot(x[0], x[1])), float(x[2])
+        row[tag + "_where"] = classify((row[tag + "_rho"], row[tag + "_z"]), a, d)
+    return row
 
 
 def dominance(rows) -> list:

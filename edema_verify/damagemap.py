@@ -120,6 +120,23 @@ class MapSpec:
     def scene_kwargs(self) -> dict:
         return dict(self._kw)
 
+    #: the CSV columns of a row, and those that hold text
+    columns = COLUMNS
+    text_columns = ("outcome", "backend", "message")
+
+    @property
+    def task(self):
+        """The chunk task ``task(kw, points, backend, tol) -> (rows, seconds)`` (top-level: picklable)."""
+        return map_chunk
+
+    def finalise(self, rows):
+        """The rows as map.csv holds them (here: as computed)."""
+        return rows
+
+    def outputs(self, rows, out, units=None):
+        """Write what follows from the finished rows (map.nc, figures); returns (netcdf name, figures)."""
+        return _write_netcdf(self, rows, os.path.join(out, "map.nc")), plot_map(self, rows, out, units)
+
 
 def square_spec(base, n, rds, tol, backends):
     """The report's map of ``base``: Γ̄ from 1e-2 to 1e2 and Lp̄_damaged from 1e-1 to 1e3, ``n``
@@ -190,28 +207,28 @@ def map_chunk(kw, points, backend, tol):
     return rows, time.perf_counter() - t0
 
 
-def _write_rows(path, rows):
+def _write_rows(path, rows, columns=COLUMNS):
     from .jsonio import jsonable
     tmp = os.path.join(os.path.dirname(path), "." + os.path.basename(path) + ".tmp")
     with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w = csv.DictWriter(fh, fieldnames=columns)
         w.writeheader()
         for r in rows:
             r = jsonable(r)
-            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in COLUMNS})
+            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in columns})
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, path)
 
 
-def _read_rows(path):
+def _read_rows(path, columns=COLUMNS, text=("outcome", "backend", "message")):
     rows = []
     with open(path, newline="") as fh:
         for r in csv.DictReader(fh):
             out = {}
-            for k in COLUMNS:
+            for k in columns:
                 v = r.get(k, "")
-                if k in ("outcome", "backend", "message"):
+                if k in text:
                     out[k] = v
                 elif v in ("", "None"):
                     out[k] = None
@@ -244,8 +261,11 @@ def _executor(scheduler, workers):
     return client.get_executor(), client.close, n, f"dask cluster at {scheduler} ({n} threads)"
 
 
-def run_map(spec: MapSpec, out, scheduler=None, workers=None, chunk=None, progress=True, executor=None, units=None):
-    """Run (or resume) the map into ``out``; returns a summary (points, outcomes, timings).
+def run_map(spec, out, scheduler=None, workers=None, chunk=None, progress=True, executor=None, units=None):
+    """Run (or resume) the map ``spec`` (a :class:`MapSpec`, or any spec with its ``points``,
+    ``manifest``, ``scene_kwargs``, ``task``, ``columns``, ``text_columns``, ``outputs``,
+    ``finalise``, ``backend`` and ``tol``, e.g. :class:`~edema_verify.offsetmap.OffsetSpec`) into ``out``;
+    returns a summary (points, outcomes, timings).
     ``progress``: True draws the map's own bar on stderr; a callable is called as
     ``progress(points done, points)`` after each chunk; False is silent. ``units``: draw the
     figures in SI (:func:`plot_map`)."""
@@ -295,12 +315,12 @@ def run_map(spec: MapSpec, out, scheduler=None, workers=None, chunk=None, progre
         while queue or pending:
             while queue and len(pending) < 2 * nworkers:
                 i = queue.pop(0)
-                pending[executor.submit(map_chunk, kw, chunks[i], spec.backend, spec.tol)] = i
+                pending[executor.submit(spec.task, kw, chunks[i], spec.backend, spec.tol)] = i
             finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
             for f in finished:
                 i = pending.pop(f)
                 rows, secs = f.result()
-                _write_rows(name(i), rows)
+                _write_rows(name(i), rows, spec.columns)
                 busy += secs
                 done_pts += len(rows)
                 if bar is not None:
@@ -314,10 +334,10 @@ def run_map(spec: MapSpec, out, scheduler=None, workers=None, chunk=None, progre
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0
-    rows = [r for i in range(len(chunks)) for r in _read_rows(name(i))]
-    _write_rows(os.path.join(out, "map.csv"), rows)
-    nc = _write_netcdf(spec, rows, os.path.join(out, "map.nc"))
-    figs = plot_map(spec, rows, out, units)
+    rows = spec.finalise([r for i in range(len(chunks)) for r in _read_rows(name(i), spec.columns,
+                                                                            spec.text_columns)])
+    _write_rows(os.path.join(out, "map.csv"), rows, spec.columns)
+    nc, figs = spec.outputs(rows, out, units)
     outcomes = {k: sum(r["outcome"] == k for r in rows) for k in OUTCOMES}
     computed = sum(len(chunks[i]) for i in todo)
     summary = {"points": len(rows), "outcomes": outcomes, "chunks": len(chunks), "chunk_size": size,

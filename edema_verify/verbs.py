@@ -78,9 +78,12 @@ def register(sub):
     add_scene_arguments(mp, default="fig3")
     mp.add_argument("--gamma", required=True, help="LO:HI:N (log-spaced) and/or values, comma-separated; inf allowed")
     mp.add_argument("--Lp-damaged", dest="lp", required=True, help="LO:HI:N (log-spaced) and/or values")
-    mp.add_argument("--R-damage", dest="rd", required=True, help="V[,V...] (or LO:HI:N, linear)")
+    mp.add_argument("--R-damage", dest="rd", help="V[,V...] (or LO:HI:N, linear); with --offset: the lesion "
+                                                  "radius a (default: the scene file's lesion)")
+    mp.add_argument("--offset", help="LO:HI:N (linear) and/or values: sweep one lesion's offset d along z "
+                                     "(axisymmetric backend; --Lp-damaged is then the lesion's Lp)")
     mp.add_argument("--backend", default="spectral", help="backend (default spectral; fd is the fallback)")
-    mp.add_argument("--tol", type=float, default=1e-8)
+    mp.add_argument("--tol", type=float, help="certified tolerance (default 1e-8; 1e-2 with --offset)")
     mp.add_argument("--scheduler", help="'local' (a dask LocalCluster) or a dask scheduler ADDRESS")
     mp.add_argument("--workers", type=int, help="workers (default: the machine's cores)")
     mp.add_argument("--thresholds", help="stress=S,stretch=E (dimensionless; S in Pa as '120Pa' with an SI scene)")
@@ -298,11 +301,49 @@ def _thresholds(text, scales):
     return out
 
 
+def _offset_spec(args, spec):
+    from .damagemap import parse_axis
+    from .offsetmap import OffsetSpec
+    sc = spec.scene
+    if args.thresholds:
+        raise ValidationError("--thresholds applies to the radial map, not to --offset")
+    if getattr(sc, "geometry", "radial") != "radial":
+        if len(sc.lesions) != 1 or not sc.lesions[0].is_sphere or not sc.lesions[0].on_axis:
+            raise ValidationError("--offset moves one spherical lesion on the z axis: the scene file must "
+                                  "hold exactly one such [[lesion]]")
+        a = sc.lesions[0].radius
+    else:
+        a = sc.edges[0] if sc.edges else None
+    if args.rd is not None:
+        rd = parse_axis(args.rd, "--R-damage", log=False)
+        if len(rd) != 1:
+            raise ValidationError("--R-damage with --offset is the lesion radius a: give one value")
+        a = rd[0]
+    if a is None:
+        raise ValidationError("--offset needs the lesion radius: --R-damage A, or a scene with a damaged layer "
+                              "or one [[lesion]]")
+    backend = args.backend if args.backend != "spectral" else "axisym"
+    tol = args.tol if args.tol is not None else 1e-2
+    ds = parse_axis(args.offset, "--offset", log=False)
+    return OffsetSpec(sc, parse_axis(args.gamma, "--gamma", allow_inf=True), parse_axis(args.lp, "--Lp-damaged"),
+                      ds, a, backend=backend, tol=tol), backend
+
+
 def _map(args):
     from .cliargs import scene_from_args
     from .damagemap import MapSpec, parse_axis, run_map
     from .jsonio import jsonable
     spec = scene_from_args(args)
+    if args.offset is not None:
+        ms, backend = _offset_spec(args, spec)
+        from .api import get_backend
+        get_backend(backend)
+        summary = run_map(ms, args.out, scheduler=args.scheduler, workers=args.workers)
+        return _map_summary(args, summary)
+    if args.rd is None:
+        raise ValidationError("map needs --R-damage (or --offset for a lesion moved along z)")
+    if args.tol is None:
+        args.tol = 1e-8
     ms = MapSpec(spec.scene, parse_axis(args.gamma, "--gamma", allow_inf=True), parse_axis(args.lp, "--Lp-damaged"),
                  parse_axis(args.rd, "--R-damage", log=False), backend=args.backend, tol=args.tol,
                  thresholds=_thresholds(args.thresholds, spec.scales))
@@ -311,6 +352,11 @@ def _map(args):
     from .scenefile import Units
     summary = run_map(ms, args.out, scheduler=args.scheduler, workers=args.workers,
                       units=None if spec.scales is None else Units(spec.scales))
+    return _map_summary(args, summary)
+
+
+def _map_summary(args, summary):
+    from .jsonio import jsonable
     if args.json:
         print(json.dumps(jsonable(summary)))
     else:

@@ -14,6 +14,10 @@ Studies (``--only NAME,...``; default all of :data:`STUDIES`):
   peer ratios (true error in p and u; in every quantity) and the effectivities.
 * ``stress``: the full stiff/extreme grid (300 cases × every backend) on a process pool.
 * ``map``: the damage map, 41 Γ̄ × 41 Lp̄_damaged × 5 R_damage at tol 1e-8.
+* ``lesion``: the axisymmetric backend's time and memory per unknown (one off-centre lesion,
+  small strain: a pressure and an elasticity solve, each with SuperLU; finite strain: Newton),
+  nested levels to about 1e6 unknowns, each level in a fresh worker measured as ``scaling``;
+  and the offset map (``map --offset``) of 3 Γ̄ × 2 Lp̄ lesion × 15 d, finite strain, tol 1e-2.
 
 Layout of DIR: ``index.json`` (format, date, machine, versions; per study: date, wall time,
 sizes, backends, files) and per study ``<study>.json`` (everything, with how it was measured)
@@ -35,7 +39,7 @@ from .errors import ValidationError
 
 __all__ = ["STUDIES", "SIZES", "run_bench", "parse_only", "scaling_point", "BenchResults", "MEMORY_METHOD"]
 
-STUDIES = ("scaling", "work_precision", "stress", "map")
+STUDIES = ("scaling", "work_precision", "stress", "map", "lesion")
 FORMAT = 1
 WARMUP_CELLS = 100
 
@@ -45,11 +49,16 @@ SIZES = {
     "full": {"scaling": {"steady": (1e3, 1e4, 1e5, 1e6), "dynamic": (1e3, 1e4, 1e5), "repeats": 1},
              "work_precision": {"repeats": 3, "every": 1},
              "stress": {"every": 1},
-             "map": {"n": 41, "R_damage": (0.1, 0.2, 0.3, 0.5, 0.7), "tol": 1e-8}},
+             "map": {"n": 41, "R_damage": (0.1, 0.2, 0.3, 0.5, 0.7), "tol": 1e-8},
+             "lesion": {"levels": {"small": (0, 1, 2, 3, 4, 5), "finite": (0, 1, 2, 3, 4)}, "repeats": 1,
+                        "offset_d": tuple(round(0.05 * i, 10) for i in range(15)), "offset_tol": 1e-2,
+                        "gammas": (0.01, 1.0, 100.0), "Lp_lesions": (10.0, 1000.0)}},
     "tiny": {"scaling": {"steady": (100,), "dynamic": (100,), "repeats": 1},
              "work_precision": {"repeats": 1, "every": 3},
              "stress": {"every": 97},
-             "map": {"n": 3, "R_damage": (0.2,), "tol": 1e-6}},
+             "map": {"n": 3, "R_damage": (0.2,), "tol": 1e-6},
+             "lesion": {"levels": {"small": (0, 1), "finite": (0,)}, "repeats": 1, "offset_d": (0.0, 0.3),
+                        "offset_tol": 3e-2, "gammas": (1.0,), "Lp_lesions": (10.0,)}},
 }
 
 MEMORY_METHOD = (f"peak resident set of a fresh worker process after the first solve at N "
@@ -65,6 +74,8 @@ _PER_CELL_S = {("fd", "steady"): 2e-5, ("fem", "steady"): 6e-5, ("fd", "dynamic"
 _WP_CASE_S = 12.0            # one steady case, every backend, at 3 repeats (4 solves per setting)
 _STRESS_CASE_S = 0.8
 _MAP_POINT_S = 0.006
+_LESION_UNKNOWN_S = {"small": 5e-6, "finite": 1e-4}
+_OFFSET_POINT_S = 8.0
 
 
 def _rss_now():
@@ -84,32 +95,57 @@ def _peak_rss():
     return r if sys.platform == "darwin" else r * 1024
 
 
-def scaling_point(backend, regime, n, repeats=1):
-    """One size of the scaling study, run in a fresh worker process (module docstring): a row
-    {backend, regime, cells, unknowns, time_s, per_unknown_s, memory_bytes, memory_per_unknown_bytes,
-    memory_bound, rss_before_bytes, peak_bytes, steps, repeats}."""
+def _measure(warm, solve, repeats):
+    """(answer, median seconds, memory record) of ``solve()`` in this (fresh) process after ``warm()``
+    (module docstring: memory of the first solve, then the median of ``repeats``)."""
     import gc
-    from .api import get_backend
-    from .benchmarks import scaling_scene, timed, unknowns
-    be = get_backend(backend)
-    sc = scaling_scene(regime)
-    be.solve(sc, n=min(WARMUP_CELLS, n))
+    from .benchmarks import timed
+    warm()
     gc.collect()
     peak0, rss0 = _peak_rss(), _rss_now()
     first = {}
 
     def measured():
-        be.solve(sc, n=n)
+        solve()
         first["peak"] = _peak_rss()
 
-    sol, wall = timed(lambda: be.solve(sc, n=n), repeats, warmup=measured)
-    k = unknowns(sol, n, regime)
+    sol, wall = timed(solve, repeats, warmup=measured)
     base = peak0 if rss0 is None else rss0
-    mem = max(first["peak"] - base, 0)
+    mem = {"memory_bytes": max(first["peak"] - base, 0), "memory_bound": bool(first["peak"] <= peak0 or rss0 is None),
+           "rss_before_bytes": base, "peak_bytes": first["peak"]}
+    return sol, wall, mem
+
+
+def lesion_scaling_point(backend, kinematics, level, repeats=1):
+    """One level of the lesion scaling study (one lesion a = 0.2 at d = 0.3, Γ̄ = 1, Lp̄ 10 / 0.1,
+    n = 4 base cells), in a fresh worker: a row like :func:`scaling_point`'s, with the solver."""
+    from .api import get_backend
+    from .lesions import LesionScene
+    be = get_backend(backend)
+    sc = LesionScene.off_centre(a=0.2, d=0.3, Lp_lesion=10.0, Lp_tissue=0.1, kinematics=kinematics, gamma=1.0)
+    sol, wall, mem = _measure(lambda: be.solve(sc, n=4, level=0), lambda: be.solve(sc, n=4, level=level), repeats)
+    k = sol.resolution["unknowns"]
+    return {"backend": backend, "kinematics": kinematics, "level": level, "elements": sol.resolution["elements"],
+            "unknowns": k, "time_s": wall, "per_unknown_s": wall / k, **mem,
+            "memory_per_unknown_bytes": mem["memory_bytes"] / k, "solver": sol.diagnostics.get("solver"),
+            "newton_iterations": sol.iterations, "repeats": repeats}
+
+
+def scaling_point(backend, regime, n, repeats=1):
+    """One size of the scaling study, run in a fresh worker process (module docstring): a row
+    {backend, regime, cells, unknowns, time_s, per_unknown_s, memory_bytes, memory_per_unknown_bytes,
+    memory_bound, rss_before_bytes, peak_bytes, steps, repeats}."""
+    from .api import get_backend
+    from .benchmarks import scaling_scene, unknowns
+    be = get_backend(backend)
+    sc = scaling_scene(regime)
+    sol, wall, mem = _measure(lambda: be.solve(sc, n=min(WARMUP_CELLS, n)), lambda: be.solve(sc, n=n), repeats)
+    k = unknowns(sol, n, regime)
     return {"backend": backend, "regime": regime, "cells": n, "unknowns": k, "time_s": wall,
-            "per_unknown_s": wall / k, "memory_bytes": mem, "memory_per_unknown_bytes": mem / k,
-            "memory_bound": bool(first["peak"] <= peak0 or rss0 is None), "rss_before_bytes": base,
-            "peak_bytes": first["peak"], "steps": sol.diagnostics.get("steps"), "repeats": repeats}
+            "per_unknown_s": wall / k, "memory_bytes": mem["memory_bytes"],
+            "memory_per_unknown_bytes": mem["memory_bytes"] / k, "memory_bound": mem["memory_bound"],
+            "rss_before_bytes": mem["rss_before_bytes"], "peak_bytes": mem["peak_bytes"],
+            "steps": sol.diagnostics.get("steps"), "repeats": repeats}
 
 
 def _in_fresh_process(fn, *args):
@@ -162,7 +198,14 @@ def _cost(name, size, backends):
     if name == "stress":
         from .stress import stress_cases
         return _STRESS_CASE_S * len(stress_cases(every=size["every"])) * len(backends) / 5
+    if name == "lesion":
+        return (sum(_lesion_level_cost(k, L, size["repeats"]) for k, levels in size["levels"].items() for L in levels)
+                + _OFFSET_POINT_S * len(size["offset_d"]) * len(size["gammas"]) * len(size["Lp_lesions"]))
     return _MAP_POINT_S * size["n"] ** 2 * len(size["R_damage"]) + _SPAWN_S
+
+
+def _lesion_level_cost(kinematics, level, repeats):
+    return _SPAWN_S + (1 + repeats) * _LESION_UNKNOWN_S[kinematics] * 15000 * 4.0 ** (level - 2)
 
 
 def _scaling(tmp, size, backends, track):
@@ -243,7 +286,36 @@ def _map(tmp, size, backends, track):
     return ["map.json", "map"]
 
 
-_RUN = {"scaling": _scaling, "work_precision": _work_precision, "stress": _stress, "map": _map}
+def _lesion(tmp, size, backends, track):
+    from .damagemap import run_map
+    from .lesions import LesionScene
+    from .offsetmap import OffsetSpec
+    from .output import write_csv, write_json
+    rows = []
+    for kin, levels in size["levels"].items():
+        for L in levels:
+            track.step(f"lesion scaling: axisym {kin} level {L}")
+            rows.append(_in_fresh_process(lesion_scaling_point, "axisym", kin, L, size["repeats"]))
+            track.finish(_lesion_level_cost(kin, L, size["repeats"]))
+    base = LesionScene.off_centre(a=0.2, d=0.0, Lp_lesion=10.0, Lp_tissue=0.1, kinematics="finite")
+    spec = OffsetSpec(base, size["gammas"], size["Lp_lesions"], size["offset_d"], 0.2, backend="axisym",
+                      tol=size["offset_tol"])
+    n = len(spec.points())
+    track.step(f"offset map: {n} points")
+    cost = _OFFSET_POINT_S * n
+    s = run_map(spec, os.path.join(tmp, "offset_map"),
+                progress=lambda d, m: track.part(cost * d / m, f"offset map: {d}/{m} points"))
+    track.finish(cost)
+    write_json(os.path.join(tmp, "lesion.json"),
+               {"study": "lesion", "rows": rows, "memory_method": MEMORY_METHOD,
+                "timing_method": TIMING_METHOD.format(repeats=size["repeats"]),
+                "scene": "one lesion a = 0.2 at d = 0.3, Γ̄ = 1, Lp̄ 10 inside / 0.1 outside, n = 4 base cells",
+                "offset_map": {"summary": s, "grid": spec.manifest(), "csv": "offset_map/map.csv"}})
+    write_csv(os.path.join(tmp, "lesion.csv"), rows)
+    return ["lesion.json", "lesion.csv", "offset_map"]
+
+
+_RUN = {"scaling": _scaling, "work_precision": _work_precision, "stress": _stress, "map": _map, "lesion": _lesion}
 
 
 def parse_only(text):

@@ -116,3 +116,17 @@ def test_report_of_an_si_scene_reads_in_si(tmp_path):
     assert {"R", "p", "R_mm", "p_Pa", "compressive_stress_r_Pa"} <= set(head)         # dimensionless kept beside SI
     head = (tmp_path / "rep" / "periphery_gamma.csv").read_text().splitlines()[0].split(",")
     assert {"gamma", "gamma_m_per_Pa_s", "max_compressive_stress_r_Pa"} <= set(head)
+
+
+def test_bench_lesion_study_measures_axisym_per_level_and_runs_the_offset_map(tmp_path):
+    out = tmp_path / "b"
+    assert main(["bench", "--tiny", "--only", "lesion", "--out", str(out)]) == 0
+    le = json.loads((out / "lesion.json").read_text())
+    assert {(r["kinematics"], r["level"]) for r in le["rows"]} == {("small", 0), ("small", 1), ("finite", 0)}
+    for r in le["rows"]:
+        assert r["time_s"] > 0 and r["unknowns"] > 0 and r["memory_bytes"] >= 0 and r["backend"] == "axisym"
+    small = sorted((r for r in le["rows"] if r["kinematics"] == "small"), key=lambda r: r["level"])
+    assert small[1]["unknowns"] > 3 * small[0]["unknowns"] and small[0]["solver"] == {"p": "superlu", "u": "superlu"}
+    om = le["offset_map"]["summary"]
+    assert om["points"] == 2 and om["outcomes"]["ok"] == 2
+    assert (out / "offset_map" / "map.csv").exists() and (out / "lesion.csv").exists()

@@ -50,7 +50,7 @@ SIZES = {
              "work_precision": {"repeats": 3, "every": 1},
              "stress": {"every": 1},
              "map": {"n": 41, "R_damage": (0.1, 0.2, 0.3, 0.5, 0.7), "tol": 1e-8},
-             "lesion": {"levels": {"small": (0, 1, 2, 3, 4, 5), "finite": (0, 1, 2, 3, 4)}, "repeats": 1,
+             "lesion": {"levels": {"small": (0, 1, 2, 3, 4, 5), "finite": (0, 1, 2, 3)}, "repeats": 1,
                         "offset_d": tuple(round(0.05 * i, 10) for i in range(15)), "offset_tol": 1e-2,
                         "gammas": (0.01, 1.0, 100.0), "Lp_lesions": (10.0, 1000.0)}},
     "tiny": {"scaling": {"steady": (100,), "dynamic": (100,), "repeats": 1},

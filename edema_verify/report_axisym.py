@@ -89,7 +89,9 @@ def meridian_maps(solutions, path, titles=None, suptitle=None, dpi=130):
                 ax.set_title(titles[j] if titles else s.scene.name, fontsize=9)
         fig.colorbar(im, ax=list(axes[i]), shrink=0.9, label=label)
     if suptitle:
-        fig.suptitle(suptitle, fontsize=10)
+        import textwrap
+        width = int(fig.get_figwidth() * 11)          # characters of a 10 pt title per inch, about
+        fig.suptitle("\n".join(textwrap.fill(line, width) for line in suptitle.split("\n")), fontsize=10)
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path

@@ -31,7 +31,8 @@ class LesionAnswers(Section):
         if g == "radial":
             return "lesion scenes only (the scene is radial)"
         if g not in self.geometries:
-            return f"no backend of this report serves {g} scenes"
+            return (f"the scene is {g}: fem3d solves it (`solve --backend fem3d`) at fixed resolution; it has no "
+                    f"certified --tol yet (no 3-D gradient recovery), so no section is built from it")
         return None
 
     def build(self, ctx):

@@ -5,7 +5,7 @@
   derived quantity of :func:`edema_verify.physics3d.derived` (J, strains, stretches, stresses,
   compressive stresses along e_r, e_θ, e_φ, the principal stretch and compressive stress; the
   radial displacement u·e_r as ``u_radial``), plus the region tag as cell data. The format follows
-  the suffix (``.vtu``, ``.xdmf``, anything meshio writes). meshio is an optional dependency
+  the suffix (``.vtu``, ``.xdmf`` (XML data; meshio's XDMF writer needs h5py), anything meshio writes). meshio is an optional dependency
   (``pip install edema-verify[mesh]``), imported here only.
 * :func:`slice_png` — fields on a plane (e.g. through the lesion centres), sampled on a grid inside
   the ball and drawn with matplotlib, lesion outlines in white, the healthy-tissue maxima marked.
@@ -89,8 +89,15 @@ def write_vtu(sol, path) -> str:
     region = np.asarray(sol.mesh.region, dtype=np.int32)
     m = meshio.Mesh(pts, [(kind, cells.astype(np.int64))], point_data=data, cell_data={"region": [region]},
                     field_data={nm: np.array([i, 3]) for i, nm in enumerate(sol.mesh.region_names)})
+    opts = {}
+    if str(path).lower().endswith((".xdmf", ".xmf")):
+        try:                                   # meshio's XDMF writer imports h5py even for XML data
+            import h5py  # noqa: F401
+        except ImportError:
+            raise Unsupported("XDMF output needs h5py (pip install h5py); write .vtu instead") from None
+        opts = {"data_format": "XML"}
     with atomic_file(path) as tmp:
-        m.write(tmp)
+        m.write(tmp, **opts)
     return os.path.abspath(path)
 
 

@@ -36,7 +36,10 @@ backward error (≤ ``FTOL``), else ConvergenceError.
 Post-processing uses the element polynomials and their gradients at any point
 (:meth:`Tet3DSolution.eval`), so values converge at order k + 1 in L² and strains and
 stresses at order k; ``--tol`` certifies at ``certify_order = k`` by Richardson on nested
-refinements (:func:`edema_verify.certify.certify_steady`).
+refinements (:func:`edema_verify.certify.certify_steady`). Measured: with element gradients
+(no 3-D patch recovery yet) the triple it needs is not asymptotic in every quantity within
+``max_level``: fem3d-p1 at tol = 0.1 on one central lesion (a = 0.3, small strain) stops with
+"needs about 32 cells, beyond the 16 allowed" after 127 s; fem3d at tol = 5e-2 likewise.
 """
 from __future__ import annotations
 
@@ -49,16 +52,16 @@ import scipy.sparse.linalg as spla
 
 from edema_verify import physics3d
 from edema_verify.errors import ConvergenceError, Unsupported, ValidationError
-from edema_verify.meshing3d import MESH_HINT, REF_VERTS, TetMesh, locate, mesh_for, p1_tet_shape, \
+from edema_verify.meshing3d import MESH_HINT, REF_VERTS, TetMesh, _outside, locate, mesh_for, p1_tet_shape, \
     p2_tet_shape
 
 from . import forms
+from .axisym import FTOL, AxisymSolution
 from .base import Backend
 
 __all__ = ["Fem3DBackend", "TetSystem", "Tet3DSolution", "solve_spd", "rigid_body_modes", "krylov_newton",
            "AUTO_DIRECT", "NEWTON_DIRECT", "FTOL"]
 
-FTOL = 1e-10            # backward error a verified linear solve must reach
 AUTO_DIRECT = 12_000    # unknowns per block above which "auto" switches to AMG-CG (SuperLU fill-in in 3-D)
 NEWTON_DIRECT = 15_000  # free unknowns up to which finite-strain Newton factorises with SuperLU
 CHUNK = 4096            # elements per assembly chunk
@@ -141,7 +144,10 @@ class TetSystem:
     """Residual and Jacobian blocks of a lesion scene on one tetrahedral mesh (module docstring).
     Unknowns: ``xu`` (3 per scalar dof, interleaved) and ``xp``."""
 
-    def __init__(self, scene, mesh: TetMesh, degree: int, curved: bool):
+    #: mesh-only arrays a system built ``like`` another one on the same mesh shares with it
+    _SHARED = ("_geom", "_geom_ok", "f_elem", "f_N", "f_dphi", "f_x", "f_n", "f_w", "f_dofs")
+
+    def __init__(self, scene, mesh: TetMesh, degree: int, curved: bool, like: "TetSystem" = None):
         from skfem.quadrature import get_quadrature
         from skfem.refdom import RefTet, RefTri
         self.scene, self.mesh, self.degree, self.curved = scene, mesh, degree, curved
@@ -167,11 +173,16 @@ class TetSystem:
         self.lp_el = lp[mesh.region]
         mids = mesh.mid if curved else 0.5 * (mesh.p[:, mesh.topo.edges[0]] + mesh.p[:, mesh.topo.edges[1]])
         self.doflocs = np.hstack([mesh.p, mids])[:, :self.nd]
-        self._geom = {}
-        self._geom_ok = self.nel * self.nq * (self.nloc * 3 + 4) * 8 <= GEOMETRY_CACHE
-        self._setup_boundary(get_quadrature(RefTri, 2 * degree + 1))
-        self._setup_dirichlet()
         self._pattern = None
+        if like is not None and like.mesh is mesh and (like.degree, like.curved) == (degree, curved):
+            for k in self._SHARED:               # element geometry, outer faces, sparsity: the mesh's alone
+                setattr(self, k, getattr(like, k))
+            self._pattern, self._fpos = like.pattern(), like._fpos
+        else:
+            self._geom = {}
+            self._geom_ok = self.nel * self.nq * (self.nloc * 3 + 4) * 8 <= GEOMETRY_CACHE
+            self._setup_boundary(get_quadrature(RefTri, 2 * degree + 1))
+        self._setup_dirichlet()
 
     # ---- geometry ------------------------------------------------------------------
     def chunks(self):
@@ -331,17 +342,21 @@ class TetSystem:
         return self._pattern
 
     def _tangents(self, H, p, gp, Lp):
-        """Pointwise tangent tensors from the forms' directional derivatives along unit directions."""
+        """Pointwise tangent tensors from the forms' directional derivatives along unit directions,
+        all directions at once on a leading axis (the forms broadcast over leading axes)."""
         s, kin = self.scene, self.kinematics
         shp = H.shape[:-2]
-        E = _unit_directions(shp)
-        z33, z3, z = np.zeros(shp + (3, 3)), np.zeros(shp + (3,)), np.zeros(shp)
-        A = np.stack([forms.dstress(H, p, s.lam, s.mu, E[k], z, kin) for k in range(9)], axis=-1)   # (.., a, b, cd)
-        Ap = forms.dstress(H, p, s.lam, s.mu, z33, z + 1.0, kin)                                    # (.., a, b)
-        QH = np.stack([forms.dflux(H, gp, E[k], z3, kin) for k in range(9)], axis=-1)             # (.., b, cd)
-        Qg = np.stack([forms.dflux(H, gp, z33, np.eye(3)[d] + z3, kin) for d in range(3)], axis=-1)  # (.., b, d)
-        sH = np.stack([forms.dsource(H, p, Lp, s.Y, E[k], z, kin) + z for k in range(9)], axis=-1)  # (.., cd)
-        sp_ = forms.dsource(H, p, Lp, s.Y, z33, z + 1.0, kin) + z
+        E = _unit_directions(shp)                                            # (9, ..., 3, 3)
+        H1, p1, g1, L1 = H[None], p[None], gp[None], np.broadcast_to(Lp, shp)[None]
+        z33, z3, z = np.zeros((1,) + shp + (3, 3)), np.zeros((1,) + shp + (3,)), np.zeros((1,) + shp)
+        G = np.broadcast_to(np.eye(3).reshape((3,) + (1,) * len(shp) + (3,)), (3,) + shp + (3,))
+        last = lambda a, k: np.moveaxis(np.broadcast_to(a, (k,) + a.shape[1:]), 0, -1)
+        A = last(forms.dstress(H1, p1, s.lam, s.mu, E, z, kin), 9)                 # (.., a, b, cd)
+        Ap = forms.dstress(H, p, s.lam, s.mu, z33[0], z[0] + 1.0, kin)            # (.., a, b)
+        QH = last(forms.dflux(H1, g1, E, z3, kin), 9)                              # (.., b, cd)
+        Qg = last(forms.dflux(H1, g1, z33, G, kin), 3)                             # (.., b, d)
+        sH = last(forms.dsource(H1, p1, L1, s.Y, E, z, kin) + z, 9)                # (.., cd)
+        sp_ = forms.dsource(H, p, Lp, s.Y, z33[0], z[0] + 1.0, kin) + z[0]
         return A, Ap, QH, Qg, sH, sp_
 
     def jacobian(self, xu, xp, blocks=("uu", "up", "pu", "pp")):
@@ -573,9 +588,7 @@ class Tet3DSolution:
     gradients. Reported integrals are per unit solid angle (total/4π), the radial convention."""
     success = True
     converged = True
-    PERIPHERY = {"max_compressive_stress_r": "compressive_stress_r", "max_compressive_stress_t": "compressive_stress_t",
-                 "max_stretch_r": "stretch_r", "max_stretch_t": "stretch_t",
-                 "max_compressive_stress": "principal_compressive_stress", "max_stretch": "principal_stretch"}
+    PERIPHERY = AxisymSolution.PERIPHERY      # one list of the lesion scenes' healthy-tissue maxima
 
     def __init__(self, scene, backend, system: TetSystem, xu, xp, *, resolution, setup_time, solve_time,
                  backward_error, iterations=1, diagnostics=None, message="linear solves verified by residual"):
@@ -618,7 +631,14 @@ class Tet3DSolution:
         if self.scene.mesh is None and X.size and float(np.max(np.linalg.norm(X, axis=1))) > 1.0 + 1e-9:
             raise ValidationError(f"points must lie in the closed unit ball, got |X| = "
                                   f"{float(np.max(np.linalg.norm(X, axis=1))):.12g}")
-        return locate(self.mesh, X, curved=self.curved)
+        elem, ref = locate(self.mesh, X, curved=self.curved)
+        if self.scene.mesh is not None and X.size:      # a user mesh: no extrapolation beyond its elements
+            out = _outside(ref.T)
+            if float(np.max(out)) > 1e-8:
+                i = int(np.argmax(out))
+                raise ValidationError(f"point {tuple(float(v) for v in X[i])} lies outside the mesh "
+                                      f"{self.scene.mesh!r}")
+        return elem, ref
 
     def eval(self, X) -> dict:
         """p (n,), ∇p (n, 3), u (n, 3) and ∇u (n, 3, 3) (∇u[:, i, j] = ∂u_i/∂x_j) at Cartesian X (n, 3)."""
@@ -742,18 +762,31 @@ class Tet3DSolution:
         return vals, locs
 
     def outflow(self) -> float:
-        """Outward flux through the outer boundary per unit solid angle, (1/4π)∮ −Q·N dS. For Γ̄ ≤ 1 it
-        is evaluated as (1/4π)∮ Γ̄ R (p − p_outer) dS, which the boundary condition makes equal to it
-        (values converge an order faster than gradients); for Γ̄ > 1 from the element gradients."""
+        """Outward flux through the outer boundary per unit solid angle, (1/4π)∮ −Q·N dS, by the
+        convention of :meth:`AxisymSolution.outflow <edema_verify.backends.axisym.AxisymSolution.outflow>`:
+        for 0 < Γ̄ < ∞ it is (1/4π)∮ Γ̄ R (p − p_outer) dS, which the boundary condition makes equal to
+        it; for Γ̄ = ∞ the consistent (reaction) flux −(1/4π)Σ_i R_p,i over the Dirichlet dofs i of p;
+        Γ̄ = 0: no flux. Both converge at the order of the values and make the discrete mass balance
+        exact (:meth:`balance`); :meth:`gradient_outflow` is the flux from the element gradients."""
         if "outflow" not in self._memo:
             sy, s = self.system, self.scene
-            H, p, gp = sy._state(self.xu, self.xp, sy.f_dofs, sy.f_N, sy.f_dphi)
-            if s.gamma <= 1.0:
+            if s.gamma == 0.0:
+                out = 0.0
+            elif math.isfinite(s.gamma):
+                H, p, _ = sy._state(self.xu, self.xp, sy.f_dofs, sy.f_N, sy.f_dphi)
                 flux = s.gamma * forms.robin_factor(H, sy.f_n, s.kinematics) * (p - sy.f_pout)
+                out = float(np.sum(sy.f_w * flux) / (4.0 * math.pi))
             else:
-                flux = -forms.dot(forms.flux(H, gp, s.kinematics), sy.f_n)
-            self._memo["outflow"] = float(np.sum(sy.f_w * flux) / (4.0 * math.pi))
+                _, Rp = sy.residual(self.xu, self.xp)
+                out = float(-np.sum(Rp[sy.Dp]) / (4.0 * math.pi))
+            self._memo["outflow"] = out
         return self._memo["outflow"]
+
+    def gradient_outflow(self) -> float:
+        """(1/4π)∮ −Q·N dS with Q from the element gradients at the outer faces' quadrature points."""
+        sy, s = self.system, self.scene
+        H, _, gp = sy._state(self.xu, self.xp, sy.f_dofs, sy.f_N, sy.f_dphi)
+        return float(np.sum(sy.f_w * -forms.dot(forms.flux(H, gp, s.kinematics), sy.f_n)) / (4.0 * math.pi))
 
     def total_outflow(self) -> float:
         return 4.0 * math.pi * self.outflow()
@@ -842,7 +875,7 @@ class Fem3DBackend(Backend):
         """Newton from a coarser answer (interpolated) or the small-strain answer; load continuation
         when both fail."""
         from edema_verify.newton import continuation, newton
-        small = TetSystem(scene.replace(kinematics="small"), sysm.mesh, self.degree, sysm.curved)
+        small = TetSystem(scene.replace(kinematics="small"), sysm.mesh, self.degree, sysm.curved, like=sysm)
         xu0, xp0, _ = small.solve_small(solver)
         starts = []
         if isinstance(guess, Tet3DSolution):
@@ -868,7 +901,8 @@ class Fem3DBackend(Backend):
                 errors.append(f"{name}: {exc}")
 
         def at(theta, guess_z):
-            st = sysm if theta == 1.0 else TetSystem(scene.loaded(theta), sysm.mesh, self.degree, sysm.curved)
+            st = sysm if theta == 1.0 else TetSystem(scene.loaded(theta), sysm.mesh, self.degree, sysm.curved,
+                                                          like=sysm)
             return newton_on(st, guess_z, F0)
         try:
             r, thetas = continuation(at, sysm.free(xu0, xp0))

@@ -81,11 +81,23 @@ def default_points(geometry, k=11):
     return np.vstack([np.stack([0 * z, 0 * z, z], -1), np.stack([s, 0 * s, 0 * s], -1)])
 
 
+def _mesh_points(sol, k=21):
+    """Default points of a user-mesh answer: the centroids of k of its elements, evenly spread in x
+    (strictly inside the mesh)."""
+    m = sol.mesh
+    C = np.asarray(m.p, dtype=float)[:, m.t[:4]].mean(axis=1).T
+    idx = np.argsort(C[:, 0], kind="stable")
+    return C[idx[np.linspace(0, len(idx) - 1, min(k, len(idx))).astype(int)]]
+
+
 def lesion_record(sol, scene_name, backend, at=None, wall=None, units=None) -> dict:
     """The INTERFACE.md JSON object of a verified lesion-scene answer. ``at``: points (k, 2)
     (ρ, z) or (k, 3) (x, y, z), dimensionless; ``units`` converts to SI as for radial records."""
     geometry = sol.scene.geometry
-    P = default_points(geometry) if at is None else check_points(at, geometry, "--at")
+    if sol.scene.mesh is not None:                 # a user mesh: it decides what is inside (the solution raises)
+        P = _mesh_points(sol) if at is None else np.asarray(at, dtype=float)
+    else:
+        P = default_points(geometry) if at is None else check_points(at, geometry, "--at")
     diag = {"error_estimate": sol.error_estimate, "resolution": sol.resolution, "message": sol.message,
             "setup_time_s": sol.setup_time, "solve_time_s": sol.solve_time, "iterations": sol.iterations,
             "backward_error": sol.backward_error}

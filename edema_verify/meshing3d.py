@@ -706,4 +706,11 @@ def locate(mesh: TetMesh, X, candidates: int = 12, curved=None):
         rows = np.arange(cand.shape[0])
         elem[sl] = cand[rows, best]
         ref[:, sl] = r[rows, best].T
+    # a point none of its nearest-centroid candidates holds may still be inside (a long element's
+    # centroid lies far from its corners): search more candidates for those before extrapolating
+    miss = np.flatnonzero(_outside(ref.T) > 1e-10)
+    if miss.size and k < mesh.nel:
+        e2, r2 = locate(mesh, X[miss], candidates=min(8 * k, mesh.nel), curved=curved)
+        better = _outside(r2.T) < _outside(ref[:, miss].T)
+        elem[miss[better]], ref[:, miss[better]] = e2[better], r2[:, better]
     return elem, ref

@@ -28,6 +28,13 @@ m and Pa⁻¹ s⁻¹ with ``[si]``, dimensionless with ``[dimensionless]`` (whic
     radius = 0.2
     Lp = 10
 
+A user's own mesh replaces the ball and its lesions: ``mesh = "brain.msh"`` (a gmsh file,
+relative to the scene file; its coordinates in units of the length scale, so with
+``[dimensionless]`` only) whose physical volumes are named in a ``[regions]`` table
+(``name = Lp``; the first listed is the healthy tissue of the periphery maxima) and whose
+physical surface ``outer`` carries u = 0 and the outflow; ``solve --mesh FILE`` puts
+another mesh in its place.
+
 Keys missing from the table come from the preset (``table2`` is the paper's
 Table 2: H = 1 cm, K = 1e-12 m² Pa⁻¹ s⁻¹, μ_s = 216 Pa, λ_s = 505 Pa, Y = 1000 Pa,
 Lp = 1e-7 (damaged) / 1e-9 (healthy) Pa⁻¹ s⁻¹ inside / outside R_damage = 2 mm;
@@ -54,7 +61,7 @@ SI_UNITS = {"H": "m", "K": "m^2 Pa^-1 s^-1", "mu_s": "Pa", "lam_s": "Pa", "Y": "
 TABLE2 = {"H": 0.01, "K": 1e-12, "mu_s": 216.0, "lam_s": 505.0, "Y": 1000.0, "Lp": [1e-7, 1e-9],
           "R_damage": [0.002], "Gamma": 1e-10, "t_end": 3600.0}
 PRESETS = ("fig3", "fig5", "table2")
-_TOP = ("preset", "name", "kinematics", "regime", "si", "dimensionless", "lesion")
+_TOP = ("preset", "name", "kinematics", "regime", "si", "dimensionless", "lesion", "mesh", "regions")
 _LESION_KEYS = ("centre", "d", "radius", "radii", "Lp", "name")
 _LESION_DIMENSIONLESS = ("Y", "gamma", "lam", "mu", "Lp")
 
@@ -248,6 +255,58 @@ def _lesion_file(data, where, name, settings) -> "SceneSpec":
     return SceneSpec(scene, scales, name, si)
 
 
+def _mesh_file(data, where, name, settings) -> "SceneSpec":
+    """The LesionScene of a scene file naming a user mesh (``mesh``, ``[regions]``)."""
+    from .lesions import LesionScene
+    for key in ("lesion", "si", "preset"):
+        if key in data:
+            raise ValidationError(f"{where}: a mesh scene (mesh = ..., [regions]) takes [dimensionless] and no "
+                                  f"{'[[lesion]] tables' if key == 'lesion' else repr(key)} (its coordinates are "
+                                  f"in units of the length scale)")
+    if "regions" not in data or not isinstance(data["regions"], dict) or not data["regions"]:
+        raise ValidationError(f"{where}: a mesh scene needs a [regions] table: name = Lp for every physical volume")
+    mesh = data.get("mesh", "")
+    if not isinstance(mesh, str):
+        raise ValidationError(f"{where}: mesh must be a file name, got {mesh!r}")
+    if mesh:
+        mesh = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(where)), mesh))
+    regions = tuple((str(k), _number(where, f"[regions] {k}", v)) for k, v in data["regions"].items())
+    data = {k: v for k, v in data.items() if k not in ("mesh", "regions")}
+    kin = data.get("kinematics", "finite")
+    if data.get("regime", "steady") != "steady":
+        raise ValidationError(f"{where}: mesh scenes are steady (regime = 'steady'), got {data['regime']!r}")
+    table = dict(data.get("dimensionless", {}))
+    bad = [k for k in table if k not in _LESION_DIMENSIONLESS or k == "Lp"]
+    if bad:
+        raise ValidationError(f"{where}: [dimensionless] key {bad[0]!r} does not apply to a mesh scene; allowed: "
+                              f"Y, gamma, lam, mu (Lp comes from [regions])")
+    settings = dict(settings or {})
+    if "kinematics" in settings:
+        kin = check_setting("kinematics", settings.pop("kinematics"))
+    kw = {"Y": 1.0, "gamma": 1.0, "lam": 0.5, "mu": 0.25}
+    try:
+        kw.update({k: check_setting(k, v) for k, v in {**table, **settings}.items()})
+    except ValidationError as exc:
+        raise ValidationError(f"{where}: {exc}") from None
+    try:
+        scene = LesionScene(name=name, kinematics=kin, mesh=mesh or "(none given: --mesh FILE)", regions=regions, Lp_tissue=regions[0][1],
+                            **kw)
+    except ValidationError as exc:
+        raise ValidationError(f"{where}: {exc}") from None
+    return SceneSpec(scene, None, name, None)
+
+
+def with_mesh(spec: "SceneSpec", path) -> "SceneSpec":
+    """``spec`` with its mesh replaced by ``path`` (``--mesh``): the scene must name its regions."""
+    if not getattr(spec.scene, "regions", ()):
+        raise ValidationError("--mesh needs a scene file with a [regions] table (name = Lp for every physical "
+                              "volume of the mesh)")
+    if not os.path.isfile(path):
+        raise ValidationError(f"--mesh {path}: no such file")
+    import dataclasses
+    return dataclasses.replace(spec, scene=spec.scene.replace(mesh=os.path.abspath(path)))
+
+
 def _dimensionless_scene(base: dict, table: dict, where):
     kw = dict(base)
     settings = {}
@@ -297,6 +356,8 @@ def load_scene_file(path, settings=None) -> SceneSpec:
     if preset is not None and preset not in PRESETS:
         raise ValidationError(f"{where}: preset must be one of {', '.join(PRESETS)}, got {preset!r}")
     name = str(data.get("name", os.path.splitext(os.path.basename(where))[0]))
+    if "mesh" in data or "regions" in data:
+        return _mesh_file(data, where, name, settings)
     if "lesion" in data:
         for key, allowed in (("kinematics", ("finite", "small")),):
             if key in data and data[key] not in allowed:

@@ -40,6 +40,9 @@ def register(sub):
                                 "points rho,z (or x,y,z) separated by ';'")
     s.add_argument("--times", help="comma-separated t (dimensionless, or s with --units si)")
     s.add_argument("--units", choices=("dimensionless", "si"), default="dimensionless")
+    s.add_argument("--mesh", help="a gmsh mesh (.msh) in place of the scene file's (its [regions] name the volumes)")
+    s.add_argument("--vtu", metavar="DIR", help="3-D answers: write DIR/<scene>.vtu (every field, for ParaView) and "
+                                                "PNG slices through each lesion centre")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=_solve)
     r = _verb(sub, "report", "paper figures, comparisons, work-precision, claims verdicts", _report,
@@ -367,6 +370,23 @@ def _map_summary(args, summary):
     return 0
 
 
+def _write_vtu(sol, out, label):
+    """DIR/<label>.vtu and a PNG slice through each lesion centre (x = const); single files
+    replaced atomically, DIR created if missing, nothing else touched."""
+    import os
+    import re
+    from . import vtkout
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise ValidationError(f"--vtu {out}: not a folder")
+    os.makedirs(out, exist_ok=True)
+    stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", label) or "answer"
+    files = [vtkout.write_vtu(sol, os.path.join(out, f"{stem}.vtu"))]
+    centres = [L.centre for L in sol.scene.lesions] or [(0.0, 0.0, 0.0)]
+    for i, c in enumerate(centres):
+        files.append(vtkout.slice_png(sol, os.path.join(out, f"{stem}_slice{i}.png"), point=c, normal=(1, 0, 0)))
+    return [str(f) for f in files]
+
+
 def _solve_lesion(args, spec, units) -> int:
     """``solve`` on a lesion scene: ``--at`` points ρ,z (or x,y,z) separated by ';'."""
     from .api import get_backend
@@ -383,9 +403,13 @@ def _solve_lesion(args, spec, units) -> int:
     sol = be.solve(scene, n=args.n, tol=args.tol)
     wall = time.perf_counter() - t0
     rec = lesion_record(sol, spec.label, args.backend, at, wall, units=units)
+    if args.vtu:
+        rec["files"] = _write_vtu(sol, args.vtu, spec.label)
     if args.json:
         print(json.dumps(rec))
         return 0
+    for f in rec.get("files", ()):
+        print(f"wrote {f}")
     d = rec["diagnostics"]
     print(f"{spec.label} / {args.backend}: converged in {wall:.3f} s (resolution {d.get('resolution')})")
     est = d.get("error_estimate")
@@ -413,7 +437,12 @@ def _solve(args) -> int:
     from .jsonio import solution_record
     from .scenefile import Units
     spec = scene_from_args(args)
+    if args.mesh:
+        from .scenefile import with_mesh
+        spec = with_mesh(spec, args.mesh)
     scene = spec.scene
+    if args.vtu and getattr(scene, "geometry", "radial") != "3d":
+        raise ValidationError("--vtu needs a 3-D answer (a 3-D lesion or mesh scene, backend fem3d or fem3d-p1)")
     if args.n is not None and args.n < 1:
         raise ValidationError(f"--n must be an integer >= 1, got {args.n}")
     if args.tol is not None and not (args.tol > 0 and math.isfinite(args.tol)):

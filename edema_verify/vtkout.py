@@ -144,6 +144,12 @@ def slice_png(sol, path, fields=("p", "J", "principal_stretch", "principal_compr
     import matplotlib.pyplot as plt
     X, S, T, e1, e2 = plane_grid(point, normal, n)
     inside = np.linalg.norm(X, axis=-1) < 1.0 - 1e-9
+    if sol.scene.mesh is not None:                # a user mesh: the plane points its elements hold
+        from .meshing3d import _outside, locate
+        _, ref = locate(sol.mesh, X[inside], curved=sol.curved)
+        keep = np.zeros(inside.shape, dtype=bool)
+        keep[inside] = _outside(ref.T) <= 1e-8
+        inside = keep
     F = sol.fields(X[inside])
     bad = [k for k in fields if k not in F]
     if bad:

@@ -2,6 +2,7 @@
 (ρ, z) separated by ';', the JSON record, SI units, and every refusal naming what is wrong."""
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -167,3 +168,45 @@ def test_report_on_a_lesion_scene_builds_the_lesion_section_only(tmp_path):
     import csv
     rows = list(csv.DictReader(open(out / "lesion_exact.csv")))
     assert rows and all(float(r["true_error"]) <= float(r["estimate"]) for r in rows)
+
+
+MESH_SCENE = """kinematics = "small"
+mesh = "ball.msh"
+[dimensionless]
+gamma = 1
+[regions]
+tissue = 0.1
+lesion = 10
+"""
+
+
+def test_a_users_mesh_scene_solves_writes_paraview_files_and_is_checked(tmp_path, capsys):
+    from edema_verify.lesions import Lesion
+    from edema_verify.meshing3d import write_ball_msh
+    write_ball_msh(str(tmp_path / "ball.msh"), (Lesion(centre=(0.2, 0.0, 0.3), radius=0.25, Lp=10.0, name="lesion"),),
+                   n=2)
+    p = write(tmp_path, MESH_SCENE)
+    spec = load_scene_file(p)
+    assert spec.scene.mesh == str(tmp_path / "ball.msh") and spec.scene.regions == (("tissue", 0.1), ("lesion", 10.0))
+    assert spec.scene.geometry == "3d"
+    out = tmp_path / "vtu"
+    rc, o, err = run(capsys, "solve", "--scene-file", p, "--backend", "fem3d-p1", "--n", "2", "--vtu", out, "--json")
+    assert rc == 0, err
+    d = json.loads(o)
+    assert [os.path.basename(f) for f in d["files"]] == ["s.vtu", "s_slice0.png"]
+    import meshio
+    m = meshio.read(out / "s.vtu")
+    assert {"p", "u"} <= set(m.point_data) and m.points.shape[1] == 3
+    assert len(d["at"]["x"]) == 21 and all(0 < v < 1.0 for v in d["at"]["p"])       # p ≤ Ȳ at every point
+    rc, _, err = run(capsys, "solve", "--scene-file", p, "--backend", "fem3d-p1", "--n", "2", "--mesh", tmp_path / "no.msh")
+    assert rc == 2 and "no such file" in err
+    rc, _, err = run(capsys, "solve", "--scene-file", write(tmp_path, OFF, "off.toml"), "--backend", "fem3d-p1",
+                     "--mesh", tmp_path / "ball.msh")
+    assert rc == 2 and "[regions]" in err
+    rc, _, err = run(capsys, "solve", "--scene-file", write(tmp_path, MESH_SCENE.replace("lesion = 10", ""), "r.toml"),
+                     "--backend", "fem3d-p1", "--n", "2")
+    assert rc == 2 and "region 'lesion' of the mesh has no Lp" in err
+    rc, _, err = run(capsys, "solve", "--scene", "fig3", "--backend", "fd", "--vtu", tmp_path / "v2")
+    assert rc == 2 and "--vtu needs a 3-D answer" in err and not (tmp_path / "v2").exists()
+    with pytest.raises(ValidationError, match="takes \\[dimensionless\\]"):
+        load_scene_file(write(tmp_path, MESH_SCENE + "[[lesion]]\nd = 0\nradius = 0.1\nLp = 1\n", "bad.toml"))

@@ -33,7 +33,7 @@ import numpy as np
 from .lesions import LesionScene
 
 __all__ = ["classify", "offcentre_scene", "offcentre_rows", "dominance", "markdown_table", "DEFAULTS", "D_VALUES",
-           "GAMMAS", "LP_LESIONS", "offcentre_row"]
+           "GAMMAS", "LP_LESIONS", "offcentre_row", "row_of"]
 
 DEFAULTS = dict(a=0.2, Lp_tissue=0.1, lam=0.5, mu=0.25, Y=1.0)
 D_VALUES = tuple(round(0.1 * i, 10) for i in range(8))          # 0, 0.1, ..., 0.7
@@ -114,16 +114,24 @@ def offcentre_row(d, gamma, Lp_lesion, tol=1e-2, kinematics="finite", backend=No
         from .backends.axisym import AxisymBackend
         backend = AxisymBackend(2)
     sc = offcentre_scene(d, gamma, Lp_lesion, kinematics, **scene_kw)
-    a = sc.lesions[0].radius
     t0 = time.perf_counter()
     if d == 0.0 and radial_at_centre:
         per, loc, est, res, how = _radial_row(sc, tol)
-    else:
-        sol = backend.solve(sc, tol=tol)
-        per, loc, est = sol.periphery(), sol.periphery_locations(), sol.error_estimate
-        res, how = sol.resolution.get("elements"), backend.name
+        return _row(sc, d, gamma, Lp_lesion, tol, kinematics, per, loc, est, res, how, time.perf_counter() - t0)
+    return row_of(backend.solve(sc, tol=tol), d, gamma, Lp_lesion, tol)
+
+
+def row_of(sol, d, gamma, Lp_lesion, tol) -> dict:
+    """The row of :func:`offcentre_row` from a certified axisymmetric answer ``sol``."""
+    return _row(sol.scene, d, gamma, Lp_lesion, tol, sol.scene.kinematics, sol.periphery(),
+                sol.periphery_locations(), sol.error_estimate, sol.resolution.get("elements"), sol.backend,
+                sol.setup_time + sol.solve_time)
+
+
+def _row(sc, d, gamma, Lp_lesion, tol, kinematics, per, loc, est, res, how, wall):
+    a = sc.lesions[0].radius
     row = {"gamma": gamma, "Lp_lesion": Lp_lesion, "d": d, "kinematics": kinematics, "tol": tol, "method": how,
-           "wall_time": time.perf_counter() - t0, "elements": res, "estimate": est["relative"]}
+           "wall_time": wall, "elements": res, "estimate": est["relative"]}
     for key, tag in (("max_compressive_stress", "compression"), ("max_stretch", "stretch")):
         x = loc[key]
         row[tag] = per[key]

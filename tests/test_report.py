@@ -33,7 +33,7 @@ def test_quick_paper_report_has_every_section_and_figure(paper):
               "map"):
         assert f in files and os.path.getsize(out / f) > 0, f
     assert any(f.startswith("conv_") for f in files)
-    assert summary["left_out"] == {} and len(summary["sections"]) == 17
+    assert summary["left_out"] == {} and len(summary["sections"]) == 18
     md = (out / "report.md").read_text()
     for title in ("Profiles (Fig 3 layout)", "Cross-backend comparison", "Error against run time",
                   "Certified outputs", "Dynamic --tol against the Laplace reference", "Cost per unknown",

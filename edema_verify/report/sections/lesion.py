@@ -1,7 +1,8 @@
 """Lesion scenes (the unit ball with lesions of their own Lp̄): every axisymmetric backend's
 certified answer, against the exact small-strain reference where there is one, the meridian
 colour maps of p, the largest compressive stress and the largest stretch, and, for one lesion
-on the axis, where the damage sits as the lesion moves from the centre towards the boundary."""
+on the axis, where the damage sits as the lesion moves from the centre towards the boundary.
+The paper report shows :data:`PAPER_SCENE` (finite strain, one lesion off centre)."""
 from __future__ import annotations
 
 import math
@@ -14,19 +15,27 @@ _KEYS = ("max_compressive_stress", "max_stretch", "max_compressive_stress_r", "m
          "max_stretch_r", "max_stretch_t")
 
 
+#: the lesion scene of the paper report: the paper's Discussion's "local region of damage" placed off centre
+PAPER_SCENE = dict(a=0.2, d=0.3, Lp_lesion=10.0, Lp_tissue=0.1, kinematics="finite", gamma=1.0)
+
+
 class LesionAnswers(Section):
     name = "lesion"
     title = "Lesion scene: certified answers, meridian maps and where the damage sits"
     needs = "a lesion scene (a scene file with [[lesion]] tables) that a backend serves"
-    cost = (25.0, 90.0)
+    cost = (10.0, 30.0)
     geometries = ("axisymmetric",)
-    sizes = {"quick": {"tol": {"axisym": 1e-2, "axisym-p1": 3e-2}, "d": (0.0, 0.3), "maps": (0.0, 0.3)},
+    #: per level: tol per backend, the offsets d of the sweep and of the meridian maps; ``paper``:
+    #: the backends and offsets of the paper report's lesion
+    sizes = {"quick": {"tol": {"axisym": 1e-2, "axisym-p1": 3e-2}, "d": (0.0, 0.3), "maps": (0.3,),
+                       "paper": {"backends": ("axisym",), "d": (0.0, 0.3), "maps": (0.3,)}},
              "default": {"tol": {"axisym": 1e-2, "axisym-p1": 1e-2}, "d": tuple(round(0.1 * i, 10) for i in range(8)),
-                         "maps": (0.0, 0.3, 0.6)}}
+                         "maps": (0.0, 0.3, 0.6),
+                         "paper": {"backends": ("axisym",), "d": (0.0, 0.3, 0.6), "maps": (0.0, 0.3, 0.6)}}}
 
     def leave_out(self, ctx):
         if ctx.paper:
-            return "lesion scenes only (a --scene-file with [[lesion]] tables)"
+            return None
         g = getattr(ctx.scene, "geometry", "radial")
         if g == "radial":
             return "lesion scenes only (the scene is radial)"
@@ -37,10 +46,22 @@ class LesionAnswers(Section):
 
     def build(self, ctx):
         from ...api import get_backend
+        from ...lesions import LesionScene
         from ...report_axisym import meridian_maps
-        sc, size = ctx.scene, self.size(ctx)
+        size = dict(self.size(ctx))
         md, figures, rows, answers = [], [], [], {}
-        for b in ctx.backends:
+        if ctx.paper:
+            sc = LesionScene.off_centre(**PAPER_SCENE, name="off-centre lesion")
+            size.update(size["paper"])
+            backends = list(size["backends"])
+            md.append(f"Beyond the sphere: one lesion (radius a = {PAPER_SCENE['a']:g}, Lp̄ = "
+                      f"{PAPER_SCENE['Lp_lesion']:g}) centred at d = {PAPER_SCENE['d']:g} on the z axis, tissue "
+                      f"Lp̄ = {PAPER_SCENE['Lp_tissue']:g}, finite strain, Γ̄ = {PAPER_SCENE['gamma']:g} (a scene "
+                      f"file with [[lesion]] tables gets this section for its own lesions; `map --offset` sweeps "
+                      f"d for many Γ̄ and Lp̄).\n")
+        else:
+            sc, backends = ctx.scene, ctx.backends
+        for b in backends:
             tol = size["tol"].get(b, 1e-2)
             try:
                 s = get_backend(b).solve(sc, tol=tol)
@@ -77,27 +98,29 @@ class LesionAnswers(Section):
             return Part("\n".join(md + ["", "No backend produced a certified answer."]), tables=tables)
         one = len(sc.lesions) == 1 and sc.lesions[0].is_sphere and sc.forcing is None
         if sc.kinematics == "small" and one:
-            md += ["", *self._against_exact(ctx, answers)]
+            md += ["", *self._against_exact(sc, ctx, answers)]
             tables.append(("lesion_exact.csv", "true errors against the exact off-centre reference"))
         first = next(iter(answers.values()))
-        meridian_maps([first], ctx.path("lesion_meridian.png"), titles=[sc.name],
-                      suptitle=f"{sc.kinematics} strain, the scene as given ({first.backend}, certified to "
-                               f"{first.error_estimate['relative']:.0e}); ★ = maximum over the healthy tissue")
-        figures.append(("lesion_meridian.png", "p, the largest compressive stress and the largest stretch over "
-                        "the reference meridian half-disc; lesions outlined, the maxima over the healthy tissue "
-                        "marked (dimensionless: lengths in H, p and stresses in λ_s + 2μ_s)"))
+        if not ctx.paper:
+            meridian_maps([first], ctx.path("lesion_meridian.png"), titles=[sc.name],
+                          suptitle=f"{sc.kinematics} strain, the scene as given ({first.backend}, certified to "
+                                   f"{first.error_estimate['relative']:.0e}); ★ = maximum over the healthy tissue")
+            figures.append(("lesion_meridian.png", "p, the largest compressive stress and the largest stretch over "
+                            "the reference meridian half-disc; lesions outlined, the maxima over the healthy tissue "
+                            "marked (dimensionless: lengths in H, p and stresses in λ_s + 2μ_s)"))
         if one:
-            more, figs, tab = self._offsets(ctx, size)
+            own = answers.get("axisym")
+            solved = {} if own is None or own.error_estimate["relative"] > 1e-2 else {sc.lesions[0].centre[2]: own}
+            more, figs, tab = self._offsets(sc, ctx, size, solved)
             md += ["", *more]
             figures += figs
             tables += tab
         return Part("\n".join(md), figures=figures, tables=tables, data={"answers": rows})
 
-    def _against_exact(self, ctx, answers):
+    def _against_exact(self, sc, ctx, answers):
         from ...exact_offcentre import ExactOffCentre
         from ... import physics3d
         from ...quantities import Quantities, _scales, probe, relative_differences, steady_quantities
-        sc = ctx.scene
         ex = ExactOffCentre.from_scene(sc)
         out, rows = [], []
         for b, s in answers.items():
@@ -132,24 +155,30 @@ class LesionAnswers(Section):
                           + ", ".join(f"{r['backend']} {r['quantity']}" for r in bad) + "."))
         return out
 
-    def _offsets(self, ctx, size):
-        """The scene's lesion moved along z: meridian maps and the maxima against d."""
+    def _offsets(self, sc, ctx, size, solved):
+        """The scene's lesion moved along z: meridian maps and the maxima against d (``solved``:
+        answers already certified to 1e-2, by offset d, reused)."""
         from ...backends.axisym import AxisymBackend
-        from ...damage_offcentre import markdown_table, offcentre_rows
+        from ...damage_offcentre import dominance, markdown_table, offcentre_row, offcentre_scene, row_of
         from ...report_axisym import maxima_against_d, meridian_maps
-        sc = ctx.scene
         L = sc.lesions[0]
         a = L.radius
         kw = dict(a=a, Lp_tissue=sc.Lp_tissue, lam=sc.lam, mu=sc.mu, Y=sc.Y)
-        d_values = [d for d in size["d"] if d + a < 0.95]
         be = AxisymBackend(2)
-        rows = offcentre_rows(d_values=d_values, gammas=(sc.gamma,), Lp_lesions=(L.Lp,), tol=1e-2,
-                              kinematics=sc.kinematics, backend=be, **kw)
+
+        def answer(d):
+            if d not in solved:
+                solved[d] = be.solve(offcentre_scene(d, sc.gamma, L.Lp, sc.kinematics, **kw), tol=1e-2)
+            return solved[d]
+        rows = []
+        for d in (d for d in size["d"] if d + a < 0.95):
+            rows.append(offcentre_row(0.0, sc.gamma, L.Lp, 1e-2, sc.kinematics, be, **kw) if d == 0.0
+                        else row_of(answer(d), d, sc.gamma, L.Lp, 1e-2))
+        rows = dominance(rows)
         maxima_against_d(rows, ctx.path("lesion_offsets.png"),
                          title=f"the lesion (a = {a:g}, Lp̄ = {L.Lp:g}) moved along z: maxima over the healthy tissue")
-        from ...damage_offcentre import offcentre_scene
         ds = [d for d in size["maps"] if d + a < 0.95]
-        sols = [be.solve(offcentre_scene(d, sc.gamma, L.Lp, sc.kinematics, **kw), tol=1e-2) for d in ds]
+        sols = [answer(d) for d in ds]
         meridian_maps(sols, ctx.path("lesion_offsets_meridian.png"), titles=[f"d = {d:g}" for d in ds],
                       suptitle=f"{sc.kinematics} strain, a = {a:g}, Γ̄ = {sc.gamma:g}, Lp̄ lesion = {L.Lp:g}, "
                                f"tissue {sc.Lp_tissue:g} (axisym P2, certified to 1e-2; ★ = maximum in the tissue)")

@@ -532,6 +532,8 @@ class AxisymSolution:
 
     def _locate(self, rho, z):
         P = np.vstack([np.ravel(rho), np.ravel(z)])
+        if not np.all(np.isfinite(P)):
+            raise ValidationError("points must be finite numbers (got NaN or inf in rho, z)")
         if np.any(P[0] < 0) or np.any(np.hypot(P[0], P[1]) > 1.0 + 1e-9):
             raise ValidationError("points must lie in the meridian half-disc: rho >= 0, rho^2 + z^2 <= 1")
         return locate(self.mesh, P, curved=self.curved)
@@ -789,7 +791,7 @@ class AxisymBackend(Backend):
     serves = frozenset({("small", "steady", "axisymmetric"), ("finite", "steady", "axisymmetric")})
     default_n = 8
     tol_n = 4
-    max_level = 6
+    max_level = 5          # P2 level 5 at n = 4: 0.92e6 unknowns (P1: 0.23e6); beyond, --tol fails loudly
     options = {"solver": "linear solver: 'auto' (default: SuperLU, pyamg-CG above 1.5e6 unknowns per block), "
                          "'direct' or 'amg'",
                "curved": "quadratic (isoparametric) geometry; default True for P2 (P1 is always straight)",
@@ -802,7 +804,9 @@ class AxisymBackend(Backend):
         self.degree = degree
         self.name = "axisym" if degree == 2 else "axisym-p1"
         self.orders = {"L2": degree + 1.0, "H1": float(degree)}
-        self.certify_order = 2.0
+        # the recovered strains converge at about 2.2 (P2) and 1.4–1.6 (P1) in the max norm at the lesion
+        # circle (ratios 2.6–2.8 per halving for P1): Richardson at 2 would never call P1 asymptotic
+        self.certify_order = 2.0 if degree == 2 else 1.5
         self.refinement = (4, range(0, 5))
         self.tolerances = [1e-3, 1e-4, 1e-5] if degree == 2 else [1e-2, 3e-3]
 
@@ -843,7 +847,7 @@ class AxisymBackend(Backend):
                 sol.setup_time = sum(s.setup_time for s in done.values())
                 sol.solve_time = time.perf_counter() - t0 - sol.setup_time
                 return sol
-            target *= 0.5 * tol / est["relative"]
+            target *= max(0.5 * tol / est["relative"], 0.25)      # a coarse floor must not force a far grid
         raise ConvergenceError(f"{self.name}: the periphery maxima do not certify to {tol:g}")
 
     def _solve(self, scene, n, level=0, guess=None, solver="auto", curved=None, **newton_opts):

@@ -13,6 +13,13 @@ reason (``Backend.expected_failures = {check: reason}``), which is printed; an e
 failure that passes is reported as a failure (the declaration is stale). Nothing turns
 the kit green by skipping: a backend that serves nothing fails ``honours_serves``.
 
+The checks follow the geometry in ``serves``: a backend serving radial scenes (pairs) is
+graded by the radial checks exactly as before; one serving axisymmetric lesion scenes
+(triples ``(kinematics, "steady", "axisymmetric")``) by the same named checks made for
+that geometry (:mod:`edema_verify.conformance.lesion`: the exact off-centre reference,
+manufactured (ρ, z) cases, rays at d = 0 against spectral, lesion-scene properties); a
+check with no version for a geometry is skipped as "not applicable" with the reason.
+
 In a test module::
 
     from edema_verify.conformance import parametrize_checks

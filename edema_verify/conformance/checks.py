@@ -541,7 +541,43 @@ def agrees_with_spectral(be, quick=True):
     return f"{n} scene(s): every quantity within its estimate of spectral"
 
 
+def by_geometry(radial):
+    """The named check over every geometry the backend serves: a backend that serves only radial
+    scenes (pairs in ``serves``) runs ``radial`` exactly as before; for a lesion geometry
+    ("axisymmetric", triples in ``serves``) the check's version in
+    :data:`edema_verify.conformance.lesion.CHECKS_BY_GEOMETRY` runs (none there: not applicable,
+    with the reason). Several geometries: each runs, any failure fails (named by its geometry),
+    and the check is not applicable only when it is so for every one of them."""
+    import functools
+
+    @functools.wraps(radial)
+    def check(be, quick=True):
+        from .lesion import CHECKS_BY_GEOMETRY, geometries
+        geos = geometries(be)
+        if not be.serves or geos == {"radial"}:
+            return radial(be, quick=quick)
+        notes, na = [], []
+        for geo in sorted(geos, key=lambda g: (g != "radial", g)):
+            fn = radial if geo == "radial" else CHECKS_BY_GEOMETRY.get(geo, {}).get(radial.__name__)
+            if fn is None:
+                na.append(f"{geo}: no {radial.__name__} for {geo} scenes yet")
+                continue
+            try:
+                info = fn(be, quick=quick)
+            except NotApplicable as exc:
+                na.append(f"{geo}: {exc}")
+                continue
+            except AssertionError as exc:
+                _fail(f"{geo}: {exc}" if len(geos) > 1 else exc)
+            notes.append(f"{geo}: {info}" if len(geos) > 1 else str(info or "ok"))
+        if not notes:
+            raise NotApplicable("; ".join(na) if len(geos) > 1 else na[0].split(": ", 1)[1])
+        return "; ".join(notes + [f"(not applicable: {x})" for x in na])
+    return check
+
+
 #: check name -> function, in the order they run
-CHECKS = {f.__name__: f for f in (rejects_bad_input, honours_serves, exact_small_strain, manufactured_convergence,
-                                  dynamic_convergence, dynamic_against_laplace, properties, stiff_sweep,
-                                  agrees_with_spectral)}
+CHECKS = {f.__name__: by_geometry(f) for f in (rejects_bad_input, honours_serves, exact_small_strain,
+                                               manufactured_convergence, dynamic_convergence,
+                                               dynamic_against_laplace, properties, stiff_sweep,
+                                               agrees_with_spectral)}

@@ -7,7 +7,13 @@ the NAFEMS benchmark tables): reference values at stated points with error bars.
 * ``stiff/``: the quick stiff/extreme grid;
 * ``manufactured/``: each case's exact fields at the stated points, and its forcing as
   code to paste into another solver (C, Octave/Matlab, Python; sympy printers, common
-  subexpressions shared) and as LaTeX.
+  subexpressions shared) and as LaTeX;
+* ``offcentre/``: one lesion of radius 0.2 at distance d = 0, 0.3, 0.6 from the centre, Γ̄ = 1 and ∞
+  (small strain, exact series of :mod:`edema_verify.exact_offcentre`): p, u_ρ, u_z and every derived
+  field at a few dozen points (ρ, z) inside the lesion, across its surface and in the tissue, the
+  periphery maxima (with their points) and the outflow, each with its certified error bar; JSON
+  (the shape of ``solve --json`` on a lesion scene) and CSV (``rho, z`` and ``_err`` columns, the
+  scene in comment lines) that a 3-D code can read and ``edema-verify check`` grades.
 
 Every value file is JSON (and CSV beside it); error bars are absolute (the certified
 relative estimate times the quantity's scale). ``index.json`` lists every file.
@@ -110,6 +116,107 @@ def _write(path_noext, entry, files, root):
     files += [os.path.relpath(path_noext + ext, root) for ext in (".json", ".csv")]
 
 
+#: the off-centre benchmark scenes: a = 0.2, Lp̄ 10 in the lesion, 0.1 in the tissue (the paper's values)
+OFFCENTRE = dict(a=0.2, Lp_lesion=10.0, Lp_tissue=0.1, Y=1.0, lam=0.5, mu=0.25)
+OFFCENTRE_D = (0.0, 0.3, 0.6)
+OFFCENTRE_GAMMA = (1.0, math.inf)
+#: the fields of the off-centre set, in file order
+OFFCENTRE_FIELDS = ("p", "u_rho", "u_z", "u", "u_theta", "f", "J", "strain_r", "strain_t", "stretch_r", "stretch_t",
+                    "compressive_stress_r", "compressive_stress_t", "principal_stretch",
+                    "principal_compressive_stress")
+
+
+def offcentre_points(a, d) -> np.ndarray:
+    """(ρ, z) points of the off-centre set: inside the lesion, across its surface (0.9a, a, 1.1a on five
+    rays from its centre), in the tissue, on the axis and on the outer sphere."""
+    pts = [(0.0, d), (0.0, d + 0.5 * a), (0.0, d - 0.5 * a), (0.5 * a, d), (0.35 * a, d + 0.35 * a)]
+    for t in (0.0, math.pi / 4, math.pi / 2, 3 * math.pi / 4, math.pi):
+        for s in (0.9, 1.0, 1.1):
+            pts.append((s * a * math.sin(t), d + s * a * math.cos(t)))
+    pts += [(0.0, 0.0), (0.5, 0.0), (0.3, 0.5), (0.7, 0.3), (0.3, -0.6), (0.6, -0.6), (0.0, -0.9), (0.0, 0.9),
+            (0.9, 0.0), (1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (math.sqrt(0.5), math.sqrt(0.5))]
+    P = np.round(np.array(pts), 15)
+    P[:, 0] = np.abs(P[:, 0])
+    P = P[np.hypot(P[:, 0], P[:, 1]) <= 1.0 + 1e-15]
+    _, keep = np.unique(np.round(P, 12), axis=0, return_index=True)
+    return P[np.sort(keep)]
+
+
+def offcentre_entry(d, gamma, tol=1e-12):
+    """One off-centre benchmark (small strain, one lesion of radius a at (0, 0, d)): the exact values at
+    :func:`offcentre_points` with absolute error bars from the reference's certified tail
+    (:func:`edema_verify.conformance.lesion.reference_bars`), the periphery maxima over the tissue with
+    their points and bars (the field's bar + the last improvement of the pattern search), and the
+    outflow per unit solid angle with its bar."""
+    from ..jsonio import jsonable
+    from ..lesions import LesionScene
+    from .lesion import ExactLesion
+    o = OFFCENTRE
+    sc = LesionScene.off_centre(a=o["a"], d=d, Lp_lesion=o["Lp_lesion"], Lp_tissue=o["Lp_tissue"], Y=o["Y"],
+                                gamma=gamma, lam=o["lam"], mu=o["mu"], kinematics="small",
+                                name=f"offcentre d={d:g} gamma={'inf' if math.isinf(gamma) else f'{gamma:g}'}")
+    ref = ExactLesion(sc, tol=tol)
+    P = offcentre_points(o["a"], d)
+    X = np.stack([P[:, 0], 0 * P[:, 0], P[:, 1]], -1)
+    F = ref.fields(X)
+    per, where = ref.periphery(), ref.periphery_locations()
+    bars = ref.bars
+    ex = ref.ex
+    g = "inf" if math.isinf(gamma) else f"{gamma:g}"
+    return sc, jsonable({
+        "name": f"offcentre_d_{d:g}_gamma_{g}", "params": sc.params(),
+        "source": f"exact off-centre series (ExactOffCentre, tol {tol:g}, degrees {ex.degrees}, certified tail "
+                  f"{ex.error_estimate['relative']:.1e} relative to the field scales {ex.scales})",
+        "at": {"rho": P[:, 0], "z": P[:, 1], **{k: np.asarray(F[k]) for k in OFFCENTRE_FIELDS}},
+        "error_bars": {k: bars[k] for k in OFFCENTRE_FIELDS},
+        "periphery": per, "periphery_at": {k: [float(where[k][0]), float(where[k][2])] for k in per},
+        "periphery_error_bars": {k: bars[k] + ref.search_error.get(k, 0.0) for k in per},
+        "outflow": ref.outflow(), "outflow_error_bar": bars["outflow"],
+        "note": "dimensionless (MODEL.md); points (rho, z) in the meridian plane phi = 0, u_rho and u_z the "
+                "cylindrical components; u, u_theta, strains, stretches and compressive stresses along e_r, "
+                "e_theta about the ball's centre (docs/model-lesions.md); periphery maxima over the tissue "
+                "outside the lesion, periphery_at their (rho, z); outflow per unit solid angle; error bars "
+                "absolute"})
+
+
+def _write_offcentre(path_noext, sc, entry, files, root):
+    with open(path_noext + ".json", "w") as fh:
+        json.dump(entry, fh)
+    L = sc.lesions[0]
+    with open(path_noext + ".csv", "w", newline="") as fh:
+        fh.write("# edema-verify reference: one off-centre lesion, exact small-strain series\n"
+                 "# (dimensionless; error bars absolute, in the _err columns)\n")
+        for k, v in (("kinematics", "small"), ("a", L.radius), ("d", L.centre[2]), ("Lp_lesion", L.Lp),
+                     ("Lp_tissue", sc.Lp_tissue), ("Y", sc.Y), ("gamma", "inf" if math.isinf(sc.gamma) else sc.gamma),
+                     ("lam", sc.lam), ("mu", sc.mu)):
+            fh.write(f"# {k} = {v!r}\n" if not isinstance(v, str) else f"# {k} = {v}\n")
+        w = csv.writer(fh)
+        at = entry["at"]
+        w.writerow(["rho", "z"] + list(OFFCENTRE_FIELDS) + [f"{k}_err" for k in OFFCENTRE_FIELDS])
+        for i in range(len(at["rho"])):
+            w.writerow([repr(float(at["rho"][i])), repr(float(at["z"][i]))] +
+                       [repr(float(at[k][i])) for k in OFFCENTRE_FIELDS] +
+                       [repr(float(entry["error_bars"][k])) for k in OFFCENTRE_FIELDS])
+    files += [os.path.relpath(path_noext + ext, root) for ext in (".json", ".csv")]
+
+
+def write_offcentre(directory, quick=False, log=None, root=None) -> list:
+    """The off-centre benchmark set into ``directory`` (a = 0.2; d = 0, 0.3, 0.6; Γ̄ = 1, ∞; quick: d = 0.3
+    alone): per scene a JSON (the shape of ``solve --json`` on a lesion scene, plus error bars) and a
+    CSV (rho, z, fields, <field>_err; the scene in comment lines), both gradable by ``edema-verify
+    check``. Returns the files written, relative to ``root`` (default: ``directory``)."""
+    root = directory if root is None else root
+    os.makedirs(directory, exist_ok=True)
+    files = []
+    for d in ((0.3,) if quick else OFFCENTRE_D):
+        for g in OFFCENTRE_GAMMA:
+            sc, entry = offcentre_entry(d, g)
+            if log:
+                log(f"references: {entry['name']}")
+            _write_offcentre(os.path.join(directory, entry["name"]), sc, entry, files, root)
+    return files
+
+
 def write_references(out, quick=False, log=None):
     """Write the benchmark set into ``out`` (atomically); returns the list of files."""
     from ..errors import ConvergenceError
@@ -178,6 +285,7 @@ def write_references(out, quick=False, log=None):
                         fh.write(("% " if ext in ("m", "tex") else "# " if ext == "py" else "// ") + k + "\n")
                         fh.write(v[lang] + "\n\n")
                 files.append(os.path.relpath(path, tmp))
+        files += write_offcentre(os.path.join(tmp, "offcentre"), quick=quick, log=log, root=tmp)
         with open(os.path.join(tmp, "index.json"), "w") as fh:
             json.dump({"files": sorted(files), "format": "edema-verify-references/1",
                        "note": "error bars are absolute; fields are dimensionless (MODEL.md)"}, fh, indent=1)

@@ -31,6 +31,10 @@
 
   (dynamic: each field a list over t of lists over R).
 
+**Lesion scenes**: a file with ``rho, z`` (or ``x, y, z``) columns in place of ``R`` (CSV) or the
+record of ``solve --json`` on a lesion scene (JSON) is read and graded by :mod:`.lesionfiles`
+against the exact off-centre reference (small strain; anything else is refused as not gradable).
+
 Values are dimensionless (MODEL.md). Every field is graded against a certified
 reference (exact in small strain, spectral at tol 1e-10 in finite strain, fem P2 at
 tol 1e-8 for dynamic scenes) relative to the field's scale (edema_verify/norms.py):
@@ -320,7 +324,22 @@ def load_result(path):
     except OSError as exc:
         raise Malformed(f"{path}: cannot read ({exc.strerror or exc})") from None
     head = head.removeprefix(b"\xef\xbb\xbf").lstrip()
-    return _json(path) if path.endswith(".json") or head.startswith(b"{") else _csv(path)
+    from . import lesionfiles
+    if path.endswith(".json") or head.startswith(b"{"):
+        d = _lesion_json(path)
+        return lesionfiles.load_lesion_result(path, data=d) if d is not None else _json(path)
+    text = _read_text(path)
+    return lesionfiles.load_lesion_result(path, text=text) if lesionfiles.is_lesion_csv(text) else _csv(path)
+
+
+def _lesion_json(path):
+    """The parsed object of a JSON result file when it is a lesion file (points in place of R), else None."""
+    from .lesionfiles import is_lesion_json
+    try:
+        d = json.loads(_read_text(path))
+    except (json.JSONDecodeError, RecursionError):
+        return None                       # _json says what is wrong
+    return d if is_lesion_json(d) else None
 
 
 def _reference(scene, times, dense):
@@ -348,6 +367,9 @@ def grade(path, tol=1e-6):
     within ``tol``; ``orders``: the fitted order per field when several resolutions are given."""
     from ..norms import field_scale, fit_order
     scene, solver, entries = load_result(path)
+    if getattr(scene, "lesions", None) is not None:          # points (ρ, z) or (x, y, z): lesionfiles.py
+        from .lesionfiles import grade_lesion
+        return grade_lesion(path, scene, solver, entries, tol)
     times = None
     if scene.regime == "dynamic":
         times = np.unique(np.concatenate([e["t"] for e in entries]))

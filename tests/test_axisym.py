@@ -362,6 +362,7 @@ def test_manufactured_orders(be, case, n0):
         assert o[f] >= k + (0.6 if k == 2 else 0.7), (f, o[f], errs)
 
 
+@pytest.mark.slow
 def test_manufactured_forcing_checks_against_the_paper():
     from edema_verify.manufactured import axisym as mx
     for kin, pts in (("small", 4), ("finite", 2)):

@@ -118,6 +118,7 @@ def test_report_of_an_si_scene_reads_in_si(tmp_path):
     assert {"gamma", "gamma_m_per_Pa_s", "max_compressive_stress_r_Pa"} <= set(head)
 
 
+@pytest.mark.slow
 def test_bench_lesion_study_measures_axisym_per_level_and_runs_the_offset_map(tmp_path):
     out = tmp_path / "b"
     assert main(["bench", "--tiny", "--only", "lesion", "--out", str(out)]) == 0

@@ -93,6 +93,7 @@ def test_direct_and_amg_solvers_agree():
 
 
 # ---- the radial suite -----------------------------------------------------------------------
+@pytest.mark.slow
 def test_central_lesion_converges_to_spectral_on_rays():
     """One central lesion, small strain, P2 on two nested levels: every reported field approaches the
     radial spectral reference on four rays at about the gradients' second order, and the finer

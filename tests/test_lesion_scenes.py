@@ -155,6 +155,7 @@ def test_radial_verbs_leave_axisym_out():
     assert "axisym" not in backend_names("radial") and "fd" in backend_names("radial")
 
 
+@pytest.mark.slow       # the paper report builds the same section (tests/test_report.py)
 def test_report_on_a_lesion_scene_builds_the_lesion_section_only(tmp_path):
     from edema_verify.report import build_report
     spec = load_scene_file(write(tmp_path, OFF.replace('gamma = "inf"', "gamma = 1")))

@@ -57,6 +57,7 @@ import scipy.sparse.linalg as spla
 
 from edema_verify import physics, physics3d
 from edema_verify.errors import ConvergenceError, Unsupported, ValidationError
+from edema_verify.backends.refsearch import polish_maxima
 from edema_verify.meshing import AXIS, OUTER, MeridianMesh, inv2, locate, map_jacobian, meridian_mesh, p2_shape
 
 from . import forms
@@ -700,30 +701,8 @@ class AxisymSolution:
             for e in np.argsort(best)[::-1][:top]:
                 j = int(np.argmax(v[e]))
                 cands.append([name, key, tissue[e], ref[:, e * m + j].copy(), float(v[e, j])])
-        step = 0.25
         offs = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0, 1, 2)], dtype=float).T / 2.0
-        for _ in range(rounds):
-            pts = [np.clip(c[3][:, None] + step * offs, 0.0, 1.0) for c in cands]
-            for P in pts:                                    # onto the triangle ξ, η ≥ 0, ξ + η ≤ 1
-                over = P[0] + P[1] - 1.0
-                P[:, over > 0] -= 0.5 * over[over > 0]
-                np.clip(P, 0.0, 1.0, out=P)
-            elem = np.concatenate([np.full(P.shape[1], c[2]) for c, P in zip(cands, pts)])
-            G, _ = self._fields_ref(elem, np.hstack(pts))
-            off = 0
-            for c, P in zip(cands, pts):
-                v = np.asarray(G[c[1]])[off:off + P.shape[1]]
-                off += P.shape[1]
-                j = int(np.argmax(v))
-                if v[j] >= c[4]:
-                    c[3], c[4] = P[:, j].copy(), float(v[j])
-            step /= 3.0
-        vals, locs = {}, {}
-        for c in cands:
-            if c[0] not in vals or c[4] > vals[c[0]]:
-                vals[c[0]] = c[4]
-                _, X = self._fields_ref(np.array([c[2]]), c[3][:, None])
-                locs[c[0]] = X[0]
+        vals, locs = polish_maxima(cands, self._fields_ref, offs, step=0.25, shrink=3.0, rounds=rounds)
         self._memo["periphery"] = (vals, locs)
         return vals, locs
 

@@ -56,6 +56,7 @@ from edema_verify.meshing3d import MESH_HINT, REF_VERTS, TetMesh, _outside, loca
     p2_tet_shape
 
 from . import forms
+from .refsearch import polish_maxima
 from .axisym import FTOL, AxisymSolution
 from .base import Backend
 
@@ -734,30 +735,7 @@ class Tet3DSolution:
             lst.sort(key=lambda c: -c[3])
             flat += [[name] + c for c in lst[:top]]
         offs = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)], dtype=float).T
-        step = 1.0 / 6.0
-        for _ in range(rounds):
-            pts = []
-            for c in flat:
-                P = np.clip(c[3][:, None] + step * offs, 0.0, 1.0)
-                over = P.sum(axis=0) - 1.0
-                P[:, over > 0] -= over[over > 0] / 3.0
-                pts.append(np.clip(P, 0.0, 1.0))
-            elem = np.concatenate([np.full(P.shape[1], c[2]) for c, P in zip(flat, pts)])
-            G, _ = self._fields_ref(elem, np.hstack(pts))
-            off = 0
-            for c, P in zip(flat, pts):
-                v = np.asarray(G[c[1]])[off:off + P.shape[1]]
-                off += P.shape[1]
-                j = int(np.argmax(v))
-                if v[j] >= c[4]:
-                    c[3], c[4] = P[:, j].copy(), float(v[j])
-            step /= 2.5
-        vals, locs = {}, {}
-        for c in flat:
-            if c[0] not in vals or c[4] > vals[c[0]]:
-                vals[c[0]] = c[4]
-                _, X = self._fields_ref(np.array([c[2]]), c[3][:, None])
-                locs[c[0]] = X[0]
+        vals, locs = polish_maxima(flat, self._fields_ref, offs, step=1.0 / 6.0, shrink=2.5, rounds=rounds)
         self._memo["periphery"] = (vals, locs)
         return vals, locs
 

@@ -372,8 +372,7 @@ def test_manufactured_forcing_checks_against_the_paper():
     assert mx.check(mx.U_RHO, mx.U_Z, mx.P, 1.001 * q, b, c, kin, 0.5, 0.25, 1.0, points=1) > 1e-5
 
 
-@pytest.mark.convergence
-@pytest.mark.slow
+@pytest.mark.slow          # not `convergence`: keeps `pytest -m convergence` within its 2 minutes
 def test_curved_elements_keep_p2_third_order_a_polygonal_interface_does_not():
     """The exact radial solution at d = 0 (p″ jumps at the lesion): isoparametric P2 converges at 3 in L²;
     the same meshes with the lesion circle's edges straight converge at 2."""

@@ -133,7 +133,7 @@ def _orders(be, case, n0, levels):
     return {k: fit_order(hs, [e[k] for e in errs]) for k in errs[0]}, errs
 
 
-@pytest.mark.convergence
+@pytest.mark.slow          # not `convergence`: keeps `pytest -m convergence` within its 2 minutes
 def test_manufactured_finite_strain_orders_p1():
     """Finite strain, fields in (ρ, z) with u_outer ≠ 0 (the Robin area factor ≠ 1): P1 L² order 2
     (±0.15) over 4 refinements (measured 1.95/1.95)."""
@@ -150,8 +150,7 @@ def test_manufactured_finite_strain_orders_p2_quick():
         assert abs(o[f] - 3.0) <= 0.15, (f, o, errs)
 
 
-@pytest.mark.convergence
-@pytest.mark.slow
+@pytest.mark.slow          # not `convergence`: keeps `pytest -m convergence` within its 2 minutes
 def test_manufactured_finite_strain_orders_p2():
     """P2 L² order 3 (±0.15) over 4 refinements (measured 2.93/3.09; element gradients 1.93/2.00,
     recovered gradients 2.86/2.88)."""

@@ -239,7 +239,7 @@ def test_cartesian_forcing_is_the_model_written_out(name):
     assert mc.check(mc.case(name), points=2) < 1e-13
 
 
-@pytest.mark.convergence
+@pytest.mark.slow          # not `convergence`: keeps `pytest -m convergence` within its 2 minutes
 def test_mms_small_strain_p1_order_2():
     """Non-symmetric manufactured fields, an ellipsoidal lesion with an Lp jump, Robin Γ̄ = 2: P1 on
     levels 0-2, the last pair's rates (measured p 1.93, u 1.88, ∇u 0.99)."""

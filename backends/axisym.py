@@ -58,6 +58,7 @@ import scipy.sparse.linalg as spla
 from edema_verify import physics, physics3d
 from edema_verify.errors import ConvergenceError, Unsupported, ValidationError
 from edema_verify.backends.refsearch import polish_maxima
+from edema_verify.newton import verified_linear_step
 from edema_verify.meshing import AXIS, OUTER, MeridianMesh, inv2, locate, map_jacobian, meridian_mesh, p2_shape
 
 from . import forms
@@ -330,12 +331,7 @@ class MeridianSystem:
         K = self.jacobian(xu, xp, blocks=("pp",))["pp"]
         xp, A, used = self._step(K, R0, xp, self.Ip, solver)
         _, R = self.residual(xu, xp)
-        scale = float(abs(A).sum(axis=1).max()) * float(np.max(np.abs(xp), initial=0.0)) + \
-            float(np.max(np.abs(R0[self.Ip]), initial=0.0))
-        berr = float(np.max(np.abs(R[self.Ip]), initial=0.0)) / scale if scale > 0 else 0.0
-        if not (np.all(np.isfinite(xp)) and berr <= FTOL):
-            raise ConvergenceError(f"axisym: the p solve is not verified: backward error {berr:.2e} > {FTOL:g} ({used})")
-        return xp, berr
+        return xp, verified_linear_step(R, R0, A, xp, self.Ip, FTOL, f"axisym: the p solve ({used})")
 
     def solve_small(self, solver="auto"):
         """The small-strain answer: one verified Newton step for p, then one for u (module docstring).
@@ -355,12 +351,7 @@ class MeridianSystem:
         Ru, Rp = self.residual(xu, xp)
         berr = {}
         for k, (R, R0, A, x, I) in {"p": (Rp, Rp0, App, xp, self.Ip), "u": (Ru, Ru0, Auu, xu, self.Iu)}.items():
-            scale = float(abs(A).sum(axis=1).max()) * float(np.max(np.abs(x), initial=0.0)) + \
-                float(np.max(np.abs(R0[I]), initial=0.0))
-            berr[k] = float(np.max(np.abs(R[I]), initial=0.0)) / scale if scale > 0 else 0.0
-            if not (np.all(np.isfinite(x)) and berr[k] <= FTOL):
-                raise ConvergenceError(f"axisym: the {k} solve is not verified: backward error {berr[k]:.2e} "
-                                       f"> {FTOL:g} ({info['solver_' + k]})")
+            berr[k] = verified_linear_step(R, R0, A, x, I, FTOL, f"axisym: the {k} solve ({info['solver_' + k]})")
         info["backward_error"] = berr
         return xu, xp, info
 

@@ -57,6 +57,7 @@ from edema_verify.meshing3d import MESH_HINT, REF_VERTS, TetMesh, _outside, loca
 
 from . import forms
 from .refsearch import polish_maxima
+from edema_verify.newton import verified_linear_step
 from .axisym import FTOL, AxisymSolution
 from .base import Backend
 
@@ -476,12 +477,7 @@ class TetSystem:
         Ru, Rp = self.residual(xu, xp)
         berr = {}
         for k, (R, R0, K, x, I) in {"p": (Rp, Rp0, Kpp, xp, self.Ip), "u": (Ru, Ru0, Kuu, xu, self.Iu)}.items():
-            scale = float(abs(K).sum(axis=1).max()) * float(np.max(np.abs(x), initial=0.0)) + \
-                float(np.max(np.abs(R0[I]), initial=0.0))
-            berr[k] = float(np.max(np.abs(R[I]), initial=0.0)) / scale if scale > 0 else 0.0
-            if not (np.all(np.isfinite(x)) and berr[k] <= FTOL):
-                raise ConvergenceError(f"fem3d: the {k} solve is not verified: backward error {berr[k]:.2e} > "
-                                       f"{FTOL:g} ({info[k]['solver']})")
+            berr[k] = verified_linear_step(R, R0, K, x, I, FTOL, f"fem3d: the {k} solve ({info[k]['solver']})")
         info["backward_error"] = berr
         return xu, xp, info
 

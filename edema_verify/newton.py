@@ -24,7 +24,7 @@ import scipy.sparse.linalg as spla
 
 from .errors import ConvergenceError
 
-__all__ = ["newton", "NewtonResult", "ConvergenceError", "complex_step_jacobian", "ColouredJacobian", "continuation",
+__all__ = ["verified_linear_step", "newton", "NewtonResult", "ConvergenceError", "complex_step_jacobian", "ColouredJacobian", "continuation",
            "solve_nonlinear", "Banded"]
 
 
@@ -158,6 +158,18 @@ class _Dense:
 
     def solve(self, b):
         return self._s(self._f, b)
+
+
+def verified_linear_step(R, R0, A, x, I, ftol, what):
+    """The normwise backward error of one linear step on the free rows ``I``,
+    max|R_I| / (‖A‖_∞ max|x| + max|R0_I|) (R0 the residual before the step, R after); raises
+    ConvergenceError naming ``what`` unless x is finite and the error ≤ ``ftol``."""
+    scale = float(abs(A).sum(axis=1).max()) * float(np.max(np.abs(x), initial=0.0)) + \
+        float(np.max(np.abs(R0[I]), initial=0.0))
+    berr = float(np.max(np.abs(R[I]), initial=0.0)) / scale if scale > 0 else 0.0
+    if not (np.all(np.isfinite(x)) and berr <= ftol):
+        raise ConvergenceError(f"{what} is not verified: backward error {berr:.2e} > {ftol:g}")
+    return berr
 
 
 def _factor(A, it):

@@ -67,13 +67,6 @@ def cheb(N):
     return x, D
 
 
-def _line(x, y):
-    """Least-squares (slope, intercept) of y against x."""
-    xm, ym = x.mean(), y.mean()
-    slope = float(np.dot(x - xm, y - ym) / np.dot(x - xm, x - xm))
-    return slope, float(ym - slope * xm)
-
-
 def cheb_coefficients(values):
     """Chebyshev coefficients of the interpolant of values at the Lobatto points (DCT-I);
     ``values`` (N+1,) or (N+1, k) for k fields at once."""
@@ -140,20 +133,43 @@ class _Piece:
     def evaluate(self, vals, R):
         """The interpolants of nodal ``vals`` (N+1, k) at R, shape (k, len(R)), by the
         barycentric formula for the Lobatto points (weights (−1)^j, halved at the ends;
-        exact node values where R hits a node)."""
-        x = np.clip(2.0 * (R - self.a) / (self.b - self.a) - 1.0, -1.0, 1.0)
-        xj, w = _lobatto_weights(self.N)
-        diff = x[:, None] - xj[None, :]
-        hit = diff == 0.0
-        exact = hit.any()
-        if exact:
-            diff[hit] = 1.0
-        K = w / diff
-        out = (K @ vals) / K.sum(axis=1)[:, None]
-        if exact:
-            rows, cols = np.nonzero(hit)
-            out[rows] = vals[cols]
-        return out.T
+        exact node values where R hits a node): vals ↦ K vals with K of rows summing to 1,
+        cached for point sets of up to :data:`CACHE_POINTS` (probes and periphery grids recur
+        from solve to solve)."""
+        R = np.ascontiguousarray(R, dtype=float)
+        if R.size <= CACHE_POINTS:
+            K = _barycentric(self.a, self.b, self.N, R.tobytes())
+        else:
+            K = _barycentric_matrix(self.a, self.b, self.N, R)
+        return (K @ vals).T
+
+
+CACHE_POINTS = 4096
+
+
+@functools.lru_cache(maxsize=256)
+def _barycentric(a, b, N, key):
+    K = _barycentric_matrix(a, b, N, np.frombuffer(key, dtype=float))
+    K.flags.writeable = False
+    return K
+
+
+def _barycentric_matrix(a, b, N, R):
+    """(len(R), N+1) interpolation matrix of the Lobatto points of [a, b] (rows sum to 1)."""
+    x = np.clip(2.0 * (R - a) / (b - a) - 1.0, -1.0, 1.0)
+    xj, w = _lobatto_weights(N)
+    K = np.subtract.outer(x, xj)
+    hit = K == 0.0
+    exact = hit.any()
+    if exact:
+        K[hit] = 1.0
+    np.divide(w, K, out=K)
+    K /= K.sum(axis=1, keepdims=True)
+    if exact:
+        rows, cols = np.nonzero(hit)
+        K[rows] = 0.0
+        K[rows, cols] = 1.0
+    return K
 
 
 @functools.lru_cache(maxsize=64)
@@ -166,183 +182,173 @@ def _lobatto_weights(N):
 
 
 
+class _Geometry:
+    """The scene-independent arrays of a piece set at one N, stacked (m pieces × n nodes)."""
+
+    def __init__(self, pcs, N):
+        self.P = [_Piece(a, b, Lp, N) for (a, b, Lp) in pcs]
+        n = N + 1
+        self.D = np.array([pc.D for pc in self.P])                       # (m, n, n)
+        self.Et = np.array([pc.Et for pc in self.P])                     # ∂et/∂u
+        self.invR = np.array([1.0 / pc.safeR for pc in self.P])          # (m, n)
+        self.Dr = self.D + np.einsum("ki,ij->kij", 2.0 * self.invR, np.eye(n))   # Φ′ + 2Φ/R
+        self.Lp = np.array([pc.Lp for pc in self.P])[:, None]
+        self.diag = np.arange(n)
+        for a in (self.D, self.Et, self.invR, self.Dr, self.Lp):
+            a.flags.writeable = False
+
+
+@functools.lru_cache(maxsize=128)
+def _geometry(pcs, N):
+    return _Geometry(pcs, N)
+
+
 class SpectralSystem:
-    """The collocation residual F(x) and its dense Jacobian for one scene and piece set."""
+    """The collocation residual F(x) and its dense Jacobian for one scene and piece set, with
+    the same N on every piece: the pieces are stacked (m pieces × n = N + 1 nodes), so each
+    term is one batched array operation whatever the number of pieces. x holds per piece
+    its u then its p: x.reshape(m, 2, n)."""
 
     def __init__(self, scene, pcs, Ns):
+        Ns = [int(v) for v in (Ns if np.ndim(Ns) else [Ns] * len(pcs))]
+        if len(set(Ns)) != 1:
+            raise ValidationError(f"spectral: one N on every piece is required, got {Ns}")
         self.scene = scene
-        self.P = [_Piece(a, b, Lp, N) for (a, b, Lp), N in zip(pcs, Ns)]
-        self.off = np.concatenate([[0], np.cumsum([2 * (pc.N + 1) for pc in self.P])])
+        g = _geometry(tuple(tuple(float(v) for v in pc) for pc in pcs), Ns[0])
+        self.P, self.D, self.Et, self.invR, self.Dr, self.Lp = g.P, g.D, g.Et, g.invR, g.Dr, g.Lp
+        self.m, self.n, self.centre, self._diag = len(g.P), Ns[0] + 1, g.P[0].centre, g.diag
+        self.off = np.arange(self.m + 1) * (2 * self.n)
         self.N = int(self.off[-1])
-        fo = scene.terms
-        for pc in self.P:
-            pc.q = fo.q(pc.R, pc.Lp) if scene.forced else 0.0
-            pc.bf = fo.b(pc.R) if scene.forced else 0.0
+        self.q = self.bf = 0.0
+        if scene.forced:
+            fo = scene.terms
+            self.q = np.array([fo.q(pc.R, pc.Lp) * np.ones(self.n) for pc in self.P])
+            self.bf = np.array([fo.b(pc.R) * np.ones(self.n) for pc in self.P])
 
     def split(self, x):
-        out = []
-        for k, pc in enumerate(self.P):
-            blk = x[self.off[k]:self.off[k + 1]]
-            out.append((blk[:pc.N + 1], blk[pc.N + 1:]))
-        return out
+        X = x.reshape(self.m, 2, self.n)
+        return [(X[k, 0], X[k, 1]) for k in range(self.m)]
 
-    def _local(self, pc, u, p):
+    def _local(self, x):
+        """Nodal (u, p, u′, p′, er, et, S_RR, S_ΘΘ, m̂, Ĵ, ĉ), each (m, n)."""
         s = self.scene
-        du, dp = pc.D @ u, pc.D @ p
-        et = u / pc.safeR
-        if pc.centre:
-            et[0] = du[0]
-        er = du
-        Srr, Stt = physics.stresses(er, et, s.lam, s.mu, s.kinematics)
-        m, J, c = physics.fluid_coefficients(er, et, s.kinematics)
-        return du, dp, er, et, Srr, Stt, m, J, c
+        X = x.reshape(self.m, 2, self.n)
+        u, p = X[:, 0], X[:, 1]
+        dX = np.matmul(self.D, X.transpose(0, 2, 1))                  # (m, n, 2)
+        du, dp = dX[..., 0], dX[..., 1]
+        et = u * self.invR
+        if self.centre:
+            et[0, 0] = du[0, 0]
+        Srr, Stt = physics.stresses(du, et, s.lam, s.mu, s.kinematics)
+        mh, J, c = physics.fluid_coefficients(du, et, s.kinematics)
+        return u, p, du, dp, et, Srr, Stt, mh, J, c
 
     def residual(self, x):
         s = self.scene
-        parts = self.split(x)
-        F = np.empty_like(x)
-        loc = []
-        for k, (pc, (u, p)) in enumerate(zip(self.P, parts)):
-            du, dp, er, et, Srr, Stt, m, J, c = L = self._local(pc, u, p)
-            loc.append(L)
-            Phi = m * dp
-            invR = 1.0 / pc.safeR
-            Fu = pc.D @ Srr + 2.0 * (Srr - Stt) * invR - c * dp + pc.bf
-            Fp = pc.D @ Phi + 2.0 * Phi * invR + J * pc.Lp * (s.Y - p) + pc.q
-            n = pc.N + 1
-            F[self.off[k]:self.off[k] + n] = Fu
-            F[self.off[k] + n:self.off[k + 1]] = Fp
+        u, p, du, dp, et, Srr, Stt, mh, J, c = self._local(x)
+        Phi = mh * dp
+        F = np.empty((self.m, 2, self.n))
+        F[:, 0] = np.matmul(self.D, Srr[..., None])[..., 0] + 2.0 * (Srr - Stt) * self.invR - c * dp + self.bf
+        F[:, 1] = np.matmul(self.D, Phi[..., None])[..., 0] + 2.0 * Phi * self.invR + J * self.Lp * (s.Y - p) + self.q
+        F[0, 0, 0] = u[0, 0]                                 # R = 0: u = 0, p′ = 0
+        F[0, 1, 0] = dp[0, 0]
+        F[1:, 0, 0] = Srr[:-1, -1] - Srr[1:, 0]              # junctions: traction and flux (right piece's first row)
+        F[1:, 1, 0] = Phi[:-1, -1] - Phi[1:, 0]
+        F[:-1, 0, -1] = u[:-1, -1] - u[1:, 0]                # continuity of u and p (left piece's last row)
+        F[:-1, 1, -1] = p[:-1, -1] - p[1:, 0]
+        F[-1, 0, -1] = u[-1, -1] - s.terms.u_outer
         G, pout = s.gamma, s.terms.p_outer
-        last = len(self.P) - 1
-        for k, pc in enumerate(self.P):
-            u, p = parts[k]
-            iu0, ip0 = self.off[k], self.off[k] + pc.N + 1
-            iuN, ipN = iu0 + pc.N, ip0 + pc.N
-            if k == 0:
-                F[iu0] = u[0]
-                F[ip0] = loc[0][1][0]
-            else:
-                un, pn = parts[k - 1]
-                Lm = loc[k - 1]
-                F[iu0] = Lm[4][-1] - loc[k][4][0]                       # traction
-                F[ip0] = Lm[6][-1] * Lm[1][-1] - loc[k][6][0] * loc[k][1][0]   # flux
-            if k < last:
-                ur, pr = parts[k + 1]
-                F[iuN] = u[-1] - ur[0]
-                F[ipN] = p[-1] - pr[0]
-            else:
-                F[iuN] = u[-1] - s.terms.u_outer
-                if math.isinf(G):
-                    F[ipN] = p[-1] - pout
-                else:
-                    Lk = loc[k]
-                    F[ipN] = (Lk[6][-1] * Lk[1][-1] + Lk[8][-1] * G * (p[-1] - pout)) / (1.0 + G)
-        return F
-
-    def _local_jac(self, pc, u, p):
-        """Dense derivative matrices of the local quantities w.r.t. the piece's (u, p)."""
-        s = self.scene
-        du, dp, er, et, Srr, Stt, m, J, c = self._local(pc, u, p)
-        D, Et = pc.D, pc.Et
-        a_r, a_t, b_r, b_t = physics.stress_derivatives(er, et, s.lam, s.mu, s.kinematics)
-        (m_r, m_t), (J_r, J_t), (c_r, c_t) = physics.fluid_derivatives(er, et, s.kinematics)
-        dg = lambda v: np.asarray(v)[:, None]
-        dSrr = dg(a_r) * D + dg(a_t) * Et
-        dStt = dg(b_r) * D + dg(b_t) * Et
-        dc = dg(c_r) * D + dg(c_t) * Et
-        dPhi_u = dg(dp) * (dg(m_r) * D + dg(m_t) * Et)
-        dPhi_p = dg(m) * D
-        dJ = dg(J_r) * D + dg(J_t) * Et
-        return dict(dSrr=dSrr, dStt=dStt, dc=dc, dPhi_u=dPhi_u, dPhi_p=dPhi_p, dJ=dJ,
-                    m=m, J=J, c=c, dp=dp)
+        if math.isinf(G):
+            F[-1, 1, -1] = p[-1, -1] - pout
+        else:
+            F[-1, 1, -1] = (Phi[-1, -1] + c[-1, -1] * G * (p[-1, -1] - pout)) / (1.0 + G)
+        return F.reshape(-1)
 
     def jacobian(self, x):
         s = self.scene
-        parts = self.split(x)
-        A = np.zeros((self.N, self.N))
-        jl = []
-        for k, (pc, (u, p)) in enumerate(zip(self.P, parts)):
-            d = self._local_jac(pc, u, p)
-            jl.append(d)
-            n = pc.N + 1
-            iu, ip = slice(self.off[k], self.off[k] + n), slice(self.off[k] + n, self.off[k + 1])
-            invR = (1.0 / pc.safeR)[:, None]
-            D = pc.D
-            A[iu, iu] = D @ d["dSrr"] + 2.0 * invR * (d["dSrr"] - d["dStt"]) - d["dp"][:, None] * d["dc"]
-            A[iu, ip] = -d["c"][:, None] * D
-            Dr = D + np.diag(2.0 / pc.safeR)
-            A[ip, iu] = Dr @ d["dPhi_u"] + (pc.Lp * (s.Y - p))[:, None] * d["dJ"]
-            A[ip, ip] = Dr @ d["dPhi_p"] - np.diag(d["J"] * pc.Lp)
+        m, n = self.m, self.n
+        u, p, du, dp, et, Srr, Stt, mh, J, c = self._local(x)
+        D, Et = self.D, self.Et
+        a_r, a_t, b_r, b_t = physics.stress_derivatives(du, et, s.lam, s.mu, s.kinematics)
+        (m_r, m_t), (J_r, J_t), (c_r, c_t) = physics.fluid_derivatives(du, et, s.kinematics)
+        g = lambda v: np.asarray(v)[..., None]
+        dSrr = g(a_r) * D + g(a_t) * Et
+        dStt = g(b_r) * D + g(b_t) * Et
+        dc = g(c_r) * D + g(c_t) * Et
+        dPhi_u = g(dp) * (g(m_r) * D + g(m_t) * Et)
+        dPhi_p = g(mh) * D
+        dJ = g(J_r) * D + g(J_t) * Et
+        blk = np.empty((m, 2, n, 2, n))
+        blk[:, 0, :, 0] = np.matmul(D, dSrr) + 2.0 * g(self.invR) * (dSrr - dStt) - g(dp) * dc
+        blk[:, 0, :, 1] = -g(c) * D
+        blk[:, 1, :, 0] = np.matmul(self.Dr, dPhi_u) + g(self.Lp * (s.Y - p)) * dJ
+        blk[:, 1, :, 1] = np.matmul(self.Dr, dPhi_p)
+        blk[:, 1, self._diag, 1, self._diag] -= J * self.Lp
+        # the condition rows (module docstring): zero them, then set the entries
+        blk[:, :, 0] = 0.0
+        blk[:, :, -1] = 0.0
+        A = np.zeros((m, 2 * n, m, 2 * n))
+        k = np.arange(m)
+        A[k, :, k, :] = blk.reshape(m, 2 * n, 2 * n)
+        A = A.reshape(self.N, self.N)
+        o = self.off
+        A[0, 0] = 1.0                                        # piece 0, R = 0
+        A[n, n:2 * n] = D[0, 0]
+        for j in range(1, m):                                # junction rows of piece j (first node)
+            um, pm, us, ps = o[j - 1], o[j - 1] + n, o[j], o[j] + n
+            A[us, um:um + n] = dSrr[j - 1, -1]
+            A[us, us:us + n] = -dSrr[j, 0]
+            A[ps, um:um + n] = dPhi_u[j - 1, -1]
+            A[ps, pm:pm + n] = dPhi_p[j - 1, -1]
+            A[ps, us:us + n] = -dPhi_u[j, 0]
+            A[ps, ps:ps + n] = -dPhi_p[j, 0]
+        for j in range(m - 1):                               # continuity rows of piece j (last node)
+            iuN, ipN = o[j] + n - 1, o[j] + 2 * n - 1
+            A[iuN, iuN], A[iuN, o[j + 1]] = 1.0, -1.0
+            A[ipN, ipN], A[ipN, o[j + 1] + n] = 1.0, -1.0
+        us, ps = o[m - 1], o[m - 1] + n
+        iuN, ipN = us + n - 1, ps + n - 1
+        A[iuN, iuN] = 1.0
         G = s.gamma
-        last = len(self.P) - 1
-        for k, pc in enumerate(self.P):
-            n = pc.N + 1
-            iu0, ip0 = self.off[k], self.off[k] + n
-            iuN, ipN = iu0 + pc.N, ip0 + pc.N
-            us, ps = slice(iu0, iu0 + n), slice(ip0, ip0 + n)
-            d = jl[k]
-            if k == 0:
-                A[iu0] = 0.0
-                A[iu0, iu0] = 1.0
-                A[ip0] = 0.0
-                A[ip0, ps] = pc.D[0]
-            else:
-                nm = self.P[k - 1].N + 1
-                um = slice(self.off[k - 1], self.off[k - 1] + nm)
-                pm = slice(self.off[k - 1] + nm, self.off[k])
-                dm = jl[k - 1]
-                A[iu0] = 0.0
-                A[iu0, um] = dm["dSrr"][-1]
-                A[iu0, us] = -d["dSrr"][0]
-                A[ip0] = 0.0
-                A[ip0, um] = dm["dPhi_u"][-1]
-                A[ip0, pm] = dm["dPhi_p"][-1]
-                A[ip0, us] = -d["dPhi_u"][0]
-                A[ip0, ps] = -d["dPhi_p"][0]
-            A[iuN] = 0.0
-            A[ipN] = 0.0
-            A[iuN, iuN] = 1.0
-            if k < last:
-                A[iuN, self.off[k + 1]] = -1.0
-                A[ipN, ipN] = 1.0
-                A[ipN, self.off[k + 1] + self.P[k + 1].N + 1] = -1.0
-            elif math.isinf(G):
-                A[ipN, ipN] = 1.0
-            else:
-                u, p = parts[k]
-                pout = s.terms.p_outer
-                A[ipN, us] = (d["dPhi_u"][-1] + G * (p[-1] - pout) * d["dc"][-1]) / (1.0 + G)
-                A[ipN, ps] = d["dPhi_p"][-1] / (1.0 + G)
-                A[ipN, ipN] += d["c"][-1] * G / (1.0 + G)
+        if math.isinf(G):
+            A[ipN, ipN] = 1.0
+        else:
+            pout = s.terms.p_outer
+            A[ipN, us:us + n] = (dPhi_u[-1, -1] + G * (p[-1, -1] - pout) * dc[-1, -1]) / (1.0 + G)
+            A[ipN, ps:ps + n] = dPhi_p[-1, -1] / (1.0 + G)
+            A[ipN, ipN] += c[-1, -1] * G / (1.0 + G)
         return A
 
     def admissible(self, x):
+        """f′ > 0 and f/R > 0 at every node (finite strain)."""
         if self.scene.kinematics == "small":
             return True
-        for pc, (u, p) in zip(self.P, self.split(x)):
-            du = pc.D @ u
-            et = u / pc.safeR
-            if np.any(du <= -1.0) or np.any(et[1 if pc.centre else 0:] <= -1.0):
-                return False
-        return True
+        X = x.reshape(self.m, 2, self.n)
+        et = X[:, 0] * self.invR
+        if self.centre:
+            et[0, 0] = 0.0
+        return not (np.any(np.matmul(self.D, X[:, 0, :, None]) <= -1.0) or np.any(et <= -1.0))
 
     def pack(self, fn):
-        """State vector from a function R -> (u, p)."""
-        x = np.empty(self.N)
-        for k, pc in enumerate(self.P):
-            u, p = fn(pc.R)
-            n = pc.N + 1
-            x[self.off[k]:self.off[k] + n] = u
-            x[self.off[k] + n:self.off[k + 1]] = p
-        return x
+        """State vector from a function R -> (u, p), called once on every piece's nodes."""
+        R = np.array([pc.R for pc in self.P])
+        u, p = fn(R.ravel())
+        return np.stack([np.reshape(u, R.shape), np.reshape(p, R.shape)], axis=1).reshape(-1)
+
+    def nodal(self, x):
+        """(m, n, 4): u, u′, p, p′ at the nodes of each piece."""
+        X = x.reshape(self.m, 2, self.n).transpose(0, 2, 1)
+        dX = np.matmul(self.D, X)
+        return np.stack([X[..., 0], dX[..., 0], X[..., 1], dX[..., 1]], axis=-1)
 
     def coefficients(self, x):
         """Chebyshev coefficients per piece, (N+1, 4) for (u, u′, p, p′)."""
-        return [pc.chebyshev(np.array([u, pc.D @ u, p, pc.D @ p])) for pc, (u, p) in zip(self.P, self.split(x))]
+        C = np.matmul(_dct_matrix(self.n - 1), self.nodal(x))
+        return list(C)
 
     def evaluator(self, x):
         """R -> {u, du, p, dp}: the piecewise interpolants (du = D u, dp = D p at the nodes)."""
-        vals = [np.column_stack([u, pc.D @ u, p, pc.D @ p]) for pc, (u, p) in zip(self.P, self.split(x))]
+        vals = list(self.nodal(x))
         edges = np.array([pc.b for pc in self.P[:-1]])
 
         def interp(R):
@@ -401,14 +407,22 @@ class SpectralSystem:
             E = env[n // 3:]
             ok = E > 10.0 * np.finfo(float).eps * n
             cnt = ok.sum(axis=0)
-            logE = np.log(np.where(ok, E, 1.0))
-            for f in np.flatnonzero(cnt >= 4):
-                m = ok[:, f]
-                slope, icpt = _line(k[m], logE[m, f])
-                slope = min(slope, 0.0)
-                rho = max(rho, float(np.exp(slope)))
-                tail = max(tail, float(np.exp(icpt + slope * n)))
-                fitted = True
+            fit = cnt >= 4
+            if not fit.any():
+                continue
+            # least-squares lines log E = a + k log ρ over each column's points above rounding
+            w = ok[:, fit].astype(float)
+            y = np.log(np.where(ok[:, fit], E[:, fit], 1.0))
+            sw = w.sum(axis=0)
+            km = (w * k[:, None]).sum(axis=0) / sw
+            ym = (w * y).sum(axis=0) / sw
+            dk = (k[:, None] - km) * w
+            slope = (dk * (y - ym)).sum(axis=0) / (dk * dk).sum(axis=0)
+            icpt = ym - slope * km
+            slope = np.minimum(slope, 0.0)
+            rho = max(rho, float(np.exp(slope).max()))
+            tail = max(tail, float(np.exp(icpt + slope * n).max()))
+            fitted = True
         return rho, tail, not fitted
 
 
@@ -459,7 +473,7 @@ class SpectralBackend(Backend):
                         diagnostics={"newton_step": res.step, "continuation": info["continuation"],
                                      "unknowns": int(sysm.N), "coefficient_tail": tail,
                                      "piece_edges": [pc[0] for pc in pcs] + [1.0]})
-        sol._system, sol._x, sol._coef = sysm, res.x, coef
+        sol._system, sol._x, sol._coef, sol._lu = sysm, res.x, coef, res.lu
         return sol
 
     @staticmethod
@@ -467,17 +481,27 @@ class SpectralBackend(Backend):
         """Per-quantity rounding noise of a converged answer: the change one more Newton
         correction δ = −J⁻¹F(x) makes (at convergence F is rounding, and J⁻¹ carries it into
         the solution with the conditioning of the collocation system, which grows like N⁴;
-        for a near-zero field measured against the floored scale this exceeds 2·eps·N²)."""
-        import scipy.linalg as sla
+        for a near-zero field measured against the floored scale this exceeds 2·eps·N²).
+        J is Newton's last factorisation (within one converged step of x). Fields are
+        compared on P; a periphery maximum moves by at most the largest change of its field
+        (|max f − max g| ≤ max|f − g|)."""
         from dataclasses import replace
-        from edema_verify.quantities import relative_differences, steady_quantities
+        from edema_verify.newton import _factor
+        from edema_verify.norms import max_abs
+        from edema_verify.quantities import AT_KEYS, PERIPHERY, steady_quantities
         sysm, x = sol._system, sol._x
         try:
-            dx = sla.lu_solve(sla.lu_factor(sysm.jacobian(x)), -sysm.residual(x))
-        except (ValueError, np.linalg.LinAlgError):
+            lu = sol._lu if getattr(sol, "_lu", None) is not None else _factor(sysm.jacobian(x), 0)
+            dx = -lu.solve(sysm.residual(x))
+        except (ValueError, np.linalg.LinAlgError, ConvergenceError):
             return {}
+        q = steady_quantities(sol, P)
         other = replace(sol, interpolant=sysm.evaluator(x + dx))
-        return relative_differences(steady_quantities(sol, P), steady_quantities(other, P))
+        F = other.fields(P)
+        out = {k: max_abs(q.fields[k], F[k]) / q.scales[k] for k in AT_KEYS}
+        out.update({k: max_abs(q.fields[f], F[f]) / q.scales[k] for k, f in PERIPHERY.items()})
+        out["outflow"] = abs(q.scalars["outflow"] - other.outflow()) / q.scales["outflow"]
+        return out
 
     def _solve_tol(self, scene, tol, n0=None, times=None, start=None, **newton_opts):
         """N from the coefficient decay, the error from two solves.

@@ -35,6 +35,7 @@ class NewtonResult:
     residual: float          # final normwise backward error
     step: float              # final ‖dx‖∞ / (1 + ‖x‖∞)
     history: list
+    lu: object = None        # the factors of the last Jacobian (``solve(b)``), at an iterate within one step of x
 
 
 def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
@@ -71,7 +72,7 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
         if dbar is not None and converged(x, Fx, dbar, norm_A):
             # the simplified correction at the accepted iterate (same factors) already meets the
             # test: the Jacobian there would change the step by O(|dx|²), far below xtol
-            return NewtonResult(x + dbar, it - 1, history[-1][0], history[-1][1], history)
+            return NewtonResult(x + dbar, it - 1, history[-1][0], history[-1][1], history, lu)
         A = jac(x)
         lu = _factor(A, it)
         norm_A = A.norm_inf() if isinstance(A, Banded) else float(np.max(abs(A).sum(axis=1)))
@@ -80,7 +81,7 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
         if not np.isfinite(ndx):
             raise ConvergenceError(f"Newton: non-finite step at iteration {it}")
         if converged(x, Fx, dx, norm_A):
-            return NewtonResult(x + dx, it, history[-1][0], history[-1][1], history)
+            return NewtonResult(x + dx, it, history[-1][0], history[-1][1], history, lu)
         lam = 1.0
         while True:
             xn = x + lam * dx
@@ -149,15 +150,21 @@ class _BandedLU:
 
 
 class _Dense:
+    """LAPACK getrf/getrs on a dense ndarray (spectral's small systems: the wrappers'
+    checks cost more than the factorisation)."""
+
     def __init__(self, A):
-        import scipy.linalg as sla
-        self._f = sla.lu_factor(A, check_finite=True)
-        if np.min(np.abs(np.diag(self._f[0]))) == 0.0:
-            raise np.linalg.LinAlgError("exactly singular")
-        self._s = sla.lu_solve
+        from scipy.linalg import lapack
+        if not np.all(np.isfinite(A)):
+            raise ValueError("the matrix has non-finite entries")
+        self._lu, self._piv, info = lapack.dgetrf(A)
+        if info != 0:
+            raise np.linalg.LinAlgError("exactly singular" if info > 0 else f"bad argument (info {info})")
+        self._trs = lapack.dgetrs
 
     def solve(self, b):
-        return self._s(self._f, b)
+        x, info = self._trs(self._lu, self._piv, b)
+        return x
 
 
 def verified_linear_step(R, R0, A, x, I, ftol, what):

@@ -23,7 +23,7 @@ SCALE_FLOOR = 1e-4
 
 def max_abs(a, b=None) -> float:
     d = np.asarray(a) if b is None else np.asarray(a) - np.asarray(b)
-    return float(np.max(np.abs(d))) if d.size else 0.0
+    return float(np.abs(d).max()) if d.size else 0.0
 
 
 def relative_max(num, ref) -> float:

@@ -354,16 +354,19 @@ class SpectralSystem:
         def interp(R):
             R = np.asarray(R, dtype=float)
             flat = R.ravel()
-            if len(self.P) == 1:
-                out = self.P[0].evaluate(vals[0], flat)
+            lo, hi = (np.searchsorted(edges, v, side="left") for v in (flat.min(), flat.max())) \
+                if flat.size else (0, 0)
+            if lo == hi:                                     # every point on one piece
+                out = self.P[int(lo)].evaluate(vals[int(lo)], flat)
             else:
                 idx = np.searchsorted(edges, flat, side="left")
                 out = np.empty((4, flat.size))
-                for k, pc in enumerate(self.P):
+                for k in range(int(lo), int(hi) + 1):
                     sel = idx == k
-                    if np.any(sel):
-                        out[:, sel] = pc.evaluate(vals[k], flat[sel])
-            return {name: out[i].reshape(R.shape) for i, name in enumerate(("u", "du", "p", "dp"))}
+                    if sel.any():
+                        out[:, sel] = self.P[k].evaluate(vals[k], flat[sel])
+            return {"u": out[0].reshape(R.shape), "du": out[1].reshape(R.shape),
+                    "p": out[2].reshape(R.shape), "dp": out[3].reshape(R.shape)}
         return interp
 
     def tail(self, coef, frac=1.0 / 6.0):

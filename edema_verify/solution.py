@@ -24,7 +24,7 @@ class LayerSpline:
     every field (values stacked), so each evaluation is one piecewise-polynomial call."""
 
     def __init__(self, scene, R, values: dict):
-        from scipy.interpolate import CubicSpline, make_interp_spline
+        from scipy.interpolate import CubicSpline
         self.scene = scene
         self.keys = list(values)
         V = np.stack([np.asarray(values[k], dtype=float) for k in self.keys], axis=-1)
@@ -37,21 +37,32 @@ class LayerSpline:
             Ri, Vi = Ri[order], V[sel][order]
             if Ri.size >= 4:
                 sp = CubicSpline(Ri, Vi)
-            else:
-                sp = make_interp_spline(Ri, Vi, k=min(Ri.size - 1, 3))
-            self.pieces.append((sp, sp.derivative()))
+                x, c = np.asarray(sp.x, dtype=float), sp.c
+            else:                          # < 4 nodes: the interpolating polynomial, one interval
+                x = np.array([Ri[0], Ri[-1] if Ri.size > 1 else Ri[0] + 1.0])
+                c = np.polyfit(Ri - Ri[0], Vi, Ri.size - 1)[:, None, :] if Ri.size > 1 else Vi[None]
+            c4 = np.zeros((4,) + c.shape[1:])
+            c4[4 - c.shape[0]:] = c                             # degree < 3: leading zeros
+            self.pieces.append((x, c4))
 
     def __call__(self, R):
+        """Values and first derivatives of every field at R (Horner on the local cubics; each
+        layer's first and last cubic extend beyond it, as scipy's PPoly does)."""
         R = np.asarray(R, dtype=float)
         flat = R.ravel()
-        idx = layer_index(self.scene, flat)
+        idx = layer_index(self.scene, flat) if len(self.pieces) > 1 else None
         nk = len(self.keys)
         val, der = np.empty((flat.size, nk)), np.empty((flat.size, nk))
-        for i, (sp, dsp) in enumerate(self.pieces):
-            sel = idx == i if len(self.pieces) > 1 else slice(None)
-            x = flat[sel]
-            if x.size:
-                val[sel], der[sel] = sp(x), dsp(x)
+        for i, (x, c) in enumerate(self.pieces):
+            sel = slice(None) if idx is None else idx == i
+            xs = flat[sel]
+            if not xs.size:
+                continue
+            j = np.clip(np.searchsorted(x, xs, side="right") - 1, 0, x.size - 2)
+            t = (xs - x[j])[:, None]
+            c3, c2, c1, c0 = c[0, j], c[1, j], c[2, j], c[3, j]
+            val[sel] = ((c3 * t + c2) * t + c1) * t + c0
+            der[sel] = (3.0 * c3 * t + 2.0 * c2) * t + c1
         out = {}
         for j, k in enumerate(self.keys):
             out[k] = val[:, j].reshape(R.shape)

@@ -69,6 +69,9 @@ __all__ = ["ExactOffCentre"]
 #: degree cap of the adaptive truncation
 N_MAX = 400
 _N_START = 16
+#: relative rounding of an evaluation (measured up to 1.5e-15, p on r = 1 at Γ̄ = ∞, where the tail
+#: said 2e-16): every estimate is at least this
+ROUNDING = 1e-14
 _WINDOW = 4
 
 
@@ -544,12 +547,14 @@ class ExactOffCentre:
             deg.update(grow)
         self.degrees = {"lesion": self.Nc, "origin": self.No}
         self.degree = max(self.Nc, self.No)
+        fl = {k: max(est[k], ROUNDING) for k in ("p", "u", "grad_p", "grad_u")}
         self.error_estimate = {
-            "p": est["p"], "u": est["u"], "grad_p": est["grad_p"], "grad_u": est["grad_u"],
-            "relative": est["relative"], "degree": self.degree, "degrees": dict(self.degrees),
+            **fl, "relative": max(est["relative"], ROUNDING), "tail": est["relative"],
+            "degree": self.degree, "degrees": dict(self.degrees),
             "method": (f"tail of the coefficients (last {_WINDOW} degrees of each series, extrapolated "
                        f"geometrically unless at the rounding floor) relative to max|p|, max|u| over the "
-                       f"ball; grad_p, grad_u relative to max(max|grad f|, max|f|)")}
+                       f"ball; grad_p, grad_u relative to max(max|grad f|, max|f|); at least the evaluation's "
+                       f"rounding, {ROUNDING:g}")}
         self._history = history
 
     def _why(self, tail, N):

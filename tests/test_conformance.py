@@ -350,6 +350,17 @@ def test_references_verb_writes_the_benchmark_set(tmp_path, capsys):
     first = next(f for f in files if f.startswith("named/fig3_") and f.endswith(".json"))
     e = json.loads((out / first).read_text())
     assert set(e["error_bars"]) >= {"p", "u", "J", "strain_r"} and len(e["R"]) == len(e["fields"]["p"])
+    fin = [f for f in files if f.startswith("offcentre_finite/")]
+    assert {f.rsplit(".", 1)[1] for f in fin} == {"json", "csv"}
+    e = json.loads((out / next(f for f in fin if f.endswith(".json"))).read_text())
+    assert e["params"]["kinematics"] == "finite" and "certified --tol" in e["source"]
+    assert set(e["error_bars"]) == {"p", "u", "f", "J", "strain_r", "strain_t", "stretch_r", "stretch_t",
+                                    "compressive_stress_r", "compressive_stress_t"}
+    assert all(0.0 < v < 1e-2 for v in e["error_bars"].values()), e["error_bars"]
+    assert e["error_bars"]["stretch_t"] == e["error_bars"]["strain_t"]
+    assert all(abs(a - 1.0 - b) < 1e-12 for a, b in zip(e["at"]["stretch_r"], e["at"]["strain_r"]))
+    assert set(e["periphery"]) == set(e["periphery_error_bars"]) == set(e["periphery_at"])
+    assert e["outflow"] > 0 and 0 < e["outflow_error_bar"] < 1e-2 * e["outflow"] + 1e-12
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")

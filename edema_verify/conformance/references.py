@@ -13,7 +13,13 @@ the NAFEMS benchmark tables): reference values at stated points with error bars.
   field at a few dozen points (ρ, z) inside the lesion, across its surface and in the tissue, the
   periphery maxima (with their points) and the outflow, each with its certified error bar; JSON
   (the shape of ``solve --json`` on a lesion scene) and CSV (``rho, z`` and ``_err`` columns, the
-  scene in comment lines) that a 3-D code can read and ``edema-verify check`` grades.
+  scene in comment lines) that a 3-D code can read and ``edema-verify check`` grades;
+* ``offcentre_finite/``: the same lesion in finite strain (d = 0, 0.3, 0.6, Γ̄ = 1; quick: d = 0.3),
+  from the certified ``axisym`` backend (P2, Richardson on nested levels, tol
+  :data:`FINITE_TOL`; quick :data:`FINITE_TOL_QUICK`): the quantities it certifies (p, u, f, J,
+  strains, stretches and compressive stresses along e_r, e_θ; the periphery maxima with their
+  points; the outflow), each with its certified error bar. u_ρ, u_z and the principal fields at
+  points are left out: no estimate covers them.
 
 Every value file is JSON (and CSV beside it); error bars are absolute (the certified
 relative estimate times the quantity's scale). ``index.json`` lists every file.
@@ -179,24 +185,25 @@ def offcentre_entry(d, gamma, tol=1e-12):
                 "absolute"})
 
 
-def _write_offcentre(path_noext, sc, entry, files, root):
+def _write_offcentre(path_noext, sc, entry, files, root, fields=OFFCENTRE_FIELDS,
+                     title="one off-centre lesion, exact small-strain series"):
     with open(path_noext + ".json", "w") as fh:
         json.dump(entry, fh)
     L = sc.lesions[0]
     with open(path_noext + ".csv", "w", newline="") as fh:
-        fh.write("# edema-verify reference: one off-centre lesion, exact small-strain series\n"
+        fh.write(f"# edema-verify reference: {title}\n"
                  "# (dimensionless; error bars absolute, in the _err columns)\n")
-        for k, v in (("kinematics", "small"), ("a", L.radius), ("d", L.centre[2]), ("Lp_lesion", L.Lp),
+        for k, v in (("kinematics", sc.kinematics), ("a", L.radius), ("d", L.centre[2]), ("Lp_lesion", L.Lp),
                      ("Lp_tissue", sc.Lp_tissue), ("Y", sc.Y), ("gamma", "inf" if math.isinf(sc.gamma) else sc.gamma),
                      ("lam", sc.lam), ("mu", sc.mu)):
             fh.write(f"# {k} = {v!r}\n" if not isinstance(v, str) else f"# {k} = {v}\n")
         w = csv.writer(fh)
         at = entry["at"]
-        w.writerow(["rho", "z"] + list(OFFCENTRE_FIELDS) + [f"{k}_err" for k in OFFCENTRE_FIELDS])
+        w.writerow(["rho", "z"] + list(fields) + [f"{k}_err" for k in fields])
         for i in range(len(at["rho"])):
             w.writerow([repr(float(at["rho"][i])), repr(float(at["z"][i]))] +
-                       [repr(float(at[k][i])) for k in OFFCENTRE_FIELDS] +
-                       [repr(float(entry["error_bars"][k])) for k in OFFCENTRE_FIELDS])
+                       [repr(float(at[k][i])) for k in fields] +
+                       [repr(float(entry["error_bars"][k])) for k in fields])
     files += [os.path.relpath(path_noext + ext, root) for ext in (".json", ".csv")]
 
 
@@ -214,6 +221,68 @@ def write_offcentre(directory, quick=False, log=None, root=None) -> list:
             if log:
                 log(f"references: {entry['name']}")
             _write_offcentre(os.path.join(directory, entry["name"]), sc, entry, files, root)
+    return files
+
+
+#: finite-strain off-centre set: d values, Γ̄, tolerance of the certified axisym solve (quick: d = 0.3 at the
+#: quick tolerance); the fields it certifies at points (stretches are 1 + strains, so they share their bars)
+FINITE_D = (0.0, 0.3, 0.6)
+FINITE_GAMMA = 1.0
+FINITE_TOL, FINITE_TOL_QUICK = 1e-3, 1e-2
+FINITE_FIELDS = ("p", "u", "f", "J", "strain_r", "strain_t", "stretch_r", "stretch_t",
+                 "compressive_stress_r", "compressive_stress_t")
+_BAR_OF = {"stretch_r": "strain_r", "stretch_t": "strain_t"}
+
+
+def offcentre_finite_entry(d, gamma=FINITE_GAMMA, tol=FINITE_TOL, backend="axisym"):
+    """One finite-strain off-centre benchmark: the certified ``backend`` answer at ``tol`` at
+    :func:`offcentre_points`, with absolute error bars (the certified relative estimate of each
+    quantity × its scale), the periphery maxima with their points and bars, and the outflow."""
+    from ..api import solve
+    from ..jsonio import jsonable
+    from ..lesions import LesionScene
+    from ..quantities import probe, steady_quantities
+    o = OFFCENTRE
+    g = "inf" if math.isinf(gamma) else f"{gamma:g}"
+    sc = LesionScene.off_centre(a=o["a"], d=d, Lp_lesion=o["Lp_lesion"], Lp_tissue=o["Lp_tissue"], Y=o["Y"],
+                                gamma=gamma, lam=o["lam"], mu=o["mu"], kinematics="finite",
+                                name=f"offcentre finite d={d:g} gamma={g}")
+    sol = solve(sc, backend, tol=tol)
+    est, scales = sol.error_estimate, steady_quantities(sol, probe(sol)).scales
+    bar = lambda k: float(est[_BAR_OF.get(k, k)] * scales[_BAR_OF.get(k, k)])
+    P = offcentre_points(o["a"], d)
+    F = sol.fields(np.stack([P[:, 0], 0 * P[:, 0], P[:, 1]], -1))
+    per, where = sol.periphery(), sol.periphery_locations()
+    return sc, jsonable({
+        "name": f"offcentre_finite_d_{d:g}_gamma_{g}", "params": sc.params(),
+        "source": f"{backend} backend, certified --tol {tol:g} (estimate {est['relative']:.1e} relative; "
+                  f"{est['method']}); resolution {sol.resolution}",
+        "at": {"rho": P[:, 0], "z": P[:, 1], **{k: np.asarray(F[k]) for k in FINITE_FIELDS}},
+        "error_bars": {k: bar(k) for k in FINITE_FIELDS},
+        "periphery": per, "periphery_at": {k: [float(v[0]), float(v[-1])] for k, v in where.items()},
+        "periphery_error_bars": {k: bar(k) for k in per},
+        "outflow": sol.outflow(), "outflow_error_bar": bar("outflow"),
+        "wall_time_s": sol.wall_time,
+        "note": "finite strain, dimensionless (MODEL.md); points (rho, z) in the meridian plane phi = 0 of the "
+                "reference configuration; u, strains, stretches and compressive stresses along e_r, e_theta "
+                "about the ball's centre (docs/model-lesions.md); periphery maxima over the tissue outside the "
+                "lesion, periphery_at their (rho, z); outflow per unit solid angle; error bars absolute, from "
+                "the certified estimate (not an exact series): u_rho, u_z and the principal fields at points "
+                "are left out, no estimate covers them"})
+
+
+def write_offcentre_finite(directory, quick=False, log=None, root=None) -> list:
+    """The finite-strain off-centre set into ``directory`` (JSON and CSV per scene, as
+    :func:`write_offcentre`); returns the files written, relative to ``root``."""
+    root = directory if root is None else root
+    os.makedirs(directory, exist_ok=True)
+    files = []
+    for d in ((0.3,) if quick else FINITE_D):
+        if log:
+            log(f"references: offcentre finite d={d:g} (axisym --tol {FINITE_TOL_QUICK if quick else FINITE_TOL:g})")
+        sc, entry = offcentre_finite_entry(d, tol=FINITE_TOL_QUICK if quick else FINITE_TOL)
+        _write_offcentre(os.path.join(directory, entry["name"]), sc, entry, files, root, fields=FINITE_FIELDS,
+                         title="one off-centre lesion, finite strain, certified axisym answer")
     return files
 
 
@@ -286,6 +355,7 @@ def write_references(out, quick=False, log=None):
                         fh.write(v[lang] + "\n\n")
                 files.append(os.path.relpath(path, tmp))
         files += write_offcentre(os.path.join(tmp, "offcentre"), quick=quick, log=log, root=tmp)
+        files += write_offcentre_finite(os.path.join(tmp, "offcentre_finite"), quick=quick, log=log, root=tmp)
         with open(os.path.join(tmp, "index.json"), "w") as fh:
             json.dump({"files": sorted(files), "format": "edema-verify-references/1",
                        "note": "error bars are absolute; fields are dimensionless (MODEL.md)"}, fh, indent=1)

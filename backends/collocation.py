@@ -198,7 +198,7 @@ class _Problem:
         if self.s.forced:
             return Y
         from edema_verify.exact import ExactSmallStrain
-        ex = ExactSmallStrain(self.s.replace(kinematics="small"))
+        ex = ExactSmallStrain(self.s.replace(kinematics="small"), dtype=np.float64)    # a guess: float64 will do
         for i, (a, c, Lp) in enumerate(self.L):
             R = a + (c - a) * x
             Y[4 * i:4 * i + 4] = _to_state(ex.eval(R), R, self.s, "small")

@@ -106,6 +106,30 @@ class HoopStrainDropped(AxisymBackend):
         return sol
 
 
+class FiniteOnly(AxisymBackend):
+    """The honest axisym (P2), declaring finite strain only: what a finite-strain plug-in meets."""
+    serves = frozenset({("finite", "steady", "axisymmetric")})
+
+    def __init__(self):
+        super().__init__(2)
+        self.name = "axisym-finite-only"
+
+
+class FiniteShearDoubled(FiniteOnly):
+    """Finite strain with the neo-Hookean μ̄ doubled inside the solve (the answer still names the
+    scene's μ̄): a wrong constitutive constant, nothing else."""
+
+    def __init__(self):
+        super().__init__()
+        self.name = "broken-axisym-finite-mu"
+
+    def _solve(self, scene, n, level=0, guess=None, **options):
+        sol = super()._solve(dataclasses.replace(scene, mu=2.0 * scene.mu), n, level=level, guess=guess, **options)
+        sol.scene = scene
+        return sol
+
+
 BROKEN = {"RobinSignFlipped": RobinSignFlipped, "LesionLpIgnored": LesionLpIgnored,
-          "PressureOffset": PressureOffset, "HoopStrainDropped": HoopStrainDropped}
-__all__ = list(BROKEN) + ["axisym"]
+          "PressureOffset": PressureOffset, "HoopStrainDropped": HoopStrainDropped,
+          "FiniteShearDoubled": FiniteShearDoubled}
+__all__ = list(BROKEN) + ["axisym", "FiniteOnly"]

@@ -68,6 +68,32 @@ def test_broken_copies_are_caught_by_a_named_check(cls, check, words):
     assert r.status == "failed" and words in r.reason, (cls, r)
 
 
+def test_a_finite_strain_plug_in_is_graded_and_a_broken_one_fails():
+    """A plug-in that serves finite-strain lesion scenes only: the honest one agrees with spectral at
+    d = 0 within the estimates; one with the neo-Hookean μ̄ doubled fails the same check by name."""
+    r = run("broken_axisym:FiniteOnly", "agrees_with_spectral")
+    assert r.status == "passed" and "within its estimate of spectral" in r.reason, r
+    r = run("broken_axisym:FiniteShearDoubled", "agrees_with_spectral")
+    assert r.status == "failed" and "differs from spectral" in r.reason and "finite" in r.reason, r
+
+
+@pytest.mark.slow
+def test_finite_strain_plug_in_kit_line(capsys):
+    """The quick kit on finite-strain-only copies (measured ~65 s and ~40 s): the honest one PASS with
+    exact_small_strain not applicable (no small-strain scene served); μ̄ doubled FAIL by
+    agrees_with_spectral and manufactured_convergence (p L² order 0: the error stays at 4.7e-4)."""
+    from edema_verify.conformance import check_backend
+    rep = check_backend("broken_axisym:FiniteOnly")
+    print(rep.table())
+    assert rep.ok and rep.counts()["passed"] == 5, rep.table()
+    na = {r.name: r.reason for r in rep.results if r.status == "skipped"}
+    assert "serves no steady small-strain axisymmetric scene" in na["exact_small_strain"], na
+    rep = check_backend("broken_axisym:FiniteShearDoubled")
+    print(rep.table())
+    assert not rep.ok and {r.name for r in rep.results if r.status == "failed"} == \
+        {"agrees_with_spectral", "manufactured_convergence"}, rep.table()
+
+
 @pytest.mark.slow
 def test_axisym_kit_line_passes_and_broken_copies_fail_it(capsys):
     """The whole quick kit: axisym (P2 and P1) PASS; every broken copy FAIL by named checks (measured:

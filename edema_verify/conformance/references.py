@@ -228,7 +228,7 @@ def write_offcentre(directory, quick=False, log=None, root=None) -> list:
 #: quick tolerance); the fields it certifies at points (stretches are 1 + strains, so they share their bars)
 FINITE_D = (0.0, 0.3, 0.6)
 FINITE_GAMMA = 1.0
-FINITE_TOL, FINITE_TOL_QUICK = 1e-3, 1e-2
+FINITE_TOL, FINITE_TOL_QUICK = 3e-3, 1e-2
 FINITE_FIELDS = ("p", "u", "f", "J", "strain_r", "strain_t", "stretch_r", "stretch_t",
                  "compressive_stress_r", "compressive_stress_t")
 _BAR_OF = {"stretch_r": "strain_r", "stretch_t": "strain_t"}

@@ -230,22 +230,47 @@ def test_bad_json_coordinates_and_unknown_fields_are_refused(tmp_path):
             grade(str(f))
 
 
-def test_finite_strain_and_off_axis_files_are_not_gradable(tmp_path, capsys):
+def test_finite_strain_below_its_reference_and_off_axis_files_are_not_gradable(tmp_path, capsys):
     from edema_verify.cli import main
     from edema_verify.conformance.lesionfiles import NotGradable
     from edema_verify.conformance.lesion import off_centre
     from edema_verify.conformance.resultfiles import grade
     f = tmp_path / "fin.json"
     f.write_text(json.dumps({"params": off_centre("finite").params(), "at": {"rho": [0.1], "z": [0.2], "p": [0.5]}}))
-    with pytest.raises(NotGradable, match="finite-strain lesion scene: not gradable without a reference"):
+    with pytest.raises(NotGradable, match=r"finite-strain lesion scene: the reference is the suite's axisym answer "
+                                          r"certified at tol/4, which grades --tol >= 0.01 \(got --tol 1e-06\)"):
         grade(str(f))
     assert main(["check", str(f)]) == 2
     err = capsys.readouterr().err
-    assert "not gradable" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert "grades --tol >= 0.01" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     p3 = {"kinematics": "small", "Lp_tissue": 0.1, "lesions": [{"centre": [0.3, 0.0, 0.0], "radius": 0.2, "Lp": 5.0}]}
     f.write_text(json.dumps({"params": p3, "at": {"x": [0.1], "y": [0.0], "z": [0.2], "p": [0.5]}}))
     with pytest.raises(NotGradable, match="geometry '3d': not gradable"):
         grade(str(f))
+
+
+def test_a_finite_strain_file_is_graded_against_the_certified_axisym_answer(tmp_path):
+    """A finite-strain record (axisym at a fixed coarse level, as a user's solver would write it) passes
+    check --tol 4e-2 (reference: axisym certified at 1e-2) in the certified fields; p shifted by 5 % of
+    its scale fails naming p; the columns no estimate covers are listed, not graded."""
+    from edema_verify.api import get_backend
+    from edema_verify.conformance.lesionfiles import FINITE_GRADED
+    from edema_verify.conformance.lesion import off_centre
+    from edema_verify.conformance.resultfiles import grade
+    from edema_verify.lesion_records import lesion_record
+    sc = off_centre("finite", a=0.2, d=0.3, L1=10.0, L2=0.1, gamma=1.0)
+    rec = lesion_record(get_backend("axisym").solve(sc, n=4, level=1), "t", "axisym")
+    (tmp_path / "fin.json").write_text(json.dumps(rec))
+    g = grade(str(tmp_path / "fin.json"), tol=4e-2)
+    assert g["passed"], g["failing"]
+    graded = {r["field"] for r in g["rows"]}
+    assert graded >= set(FINITE_GRADED) - {"stretch_r", "stretch_t"} and "outflow" in graded, graded
+    assert "axisym (P2) certified at tol 0.01" in g["reference"] and all(r["reference_error"] <= 1e-2 for r in g["rows"])
+    assert {"u_rho", "u_z"} <= set(g["not_graded"]) and "not graded" in g["note"]
+    rec["at"]["p"] = [v + 0.05 * max(map(abs, rec["at"]["p"])) for v in rec["at"]["p"]]
+    (tmp_path / "bad.json").write_text(json.dumps(rec))
+    g = grade(str(tmp_path / "bad.json"), tol=4e-2)
+    assert not g["passed"] and g["failing"][0].startswith("p at (rho, z)"), g["failing"]
 
 
 # ---- the off-centre benchmark set ------------------------------------------------------------------------

@@ -39,8 +39,13 @@ dimensionless. Coordinates: finite, inside the closed unit ball, ρ ≥ 0; a ref
 :class:`~edema_verify.conformance.lesion.ExactLesion` (tail tolerance 1e-12; its certified error is
 reported per row), relative to the field's scale over the ball (max|field|, floored at 1e-4 max|p|;
 vector components and u_θ: the scale of |u|); the periphery maxima and the outflow when present. Finite
-strain, dynamic scenes and lesions off the axis or several of them have no certified reference: such a
-file is refused as not gradable (:class:`NotGradable`), never passed.
+strain: the same scene solved by the suite's ``axisym`` backend, certified at tol/4 (``--tol`` ≥
+:data:`FINITE_MIN_TOL`, so that the reference costs seconds, not hours), graded in the quantities that
+certification covers (:data:`FINITE_GRADED`: p, u, f, J, strains, stretches, compressive stresses along
+e_r, e_θ, the periphery maxima, the outflow) with its estimate as the reference's own error; other
+columns (u_ρ, u_z, principal fields at points) are listed as not graded. Dynamic scenes and lesions off
+the axis or several of them have no certified reference: such a file is refused as not gradable
+(:class:`NotGradable`), never passed.
 """
 from __future__ import annotations
 
@@ -181,11 +186,21 @@ def lesion_scene_from(keys: dict, where):
     return sc
 
 
-def _check_gradable(sc, where):
-    if sc.kinematics != "small":
-        raise NotGradable(f"{where}: finite-strain lesion scene: not gradable without a reference (the exact "
-                          f"off-centre reference is small strain only; no certified finite-strain reference exists "
-                          f"for lesion scenes): grade a small-strain file (kinematics = small)")
+#: finite strain: the reference is axisym certified at tol / FINITE_REF_FACTOR, which must be ≥ FINITE_MIN_TOL /
+#: FINITE_REF_FACTOR (2.5e-3: about 20 s on 2 cores for one lesion, P2)
+FINITE_REF_FACTOR = 4.0
+FINITE_MIN_TOL = 1e-2
+#: the fields and scalars the certified finite-strain reference covers (stretch = 1 + strain: the strain's bar)
+FINITE_GRADED = ("p", "u", "f", "J", "strain_r", "strain_t", "stretch_r", "stretch_t",
+                 "compressive_stress_r", "compressive_stress_t")
+_BAR_OF = {"stretch_r": "strain_r", "stretch_t": "strain_t"}
+
+
+def _check_gradable(sc, where, tol=None):
+    if sc.kinematics != "small" and tol is not None and tol < FINITE_MIN_TOL:
+        raise NotGradable(f"{where}: finite-strain lesion scene: the reference is the suite's axisym answer "
+                          f"certified at tol/{FINITE_REF_FACTOR:g}, which grades --tol >= {FINITE_MIN_TOL:g} "
+                          f"(got --tol {tol:g}); the exact off-centre reference is small strain only")
     if sc.regime != "steady":
         raise NotGradable(f"{where}: dynamic lesion scene: not gradable without a reference (the exact off-centre "
                           f"reference is steady)")
@@ -445,7 +460,9 @@ def grade_lesion(path, scene, solver, entries, tol):
     """The :func:`~.resultfiles.grade` record of a lesion result file (module docstring)."""
     from ..norms import fit_order, scalar_scale
     from .lesion import MAXIMA, exact_lesion, reference_bars
-    _check_gradable(scene, path)
+    _check_gradable(scene, path, tol)
+    if scene.kinematics != "small":
+        return _grade_finite(path, scene, solver, entries, tol)
     ref = exact_lesion(scene, 1e-12)
     bars = reference_bars(ref.ex, scene.lam, scene.mu)
     scales = _scales(ref)
@@ -469,6 +486,14 @@ def grade_lesion(path, scene, solver, entries, tol):
                 err = abs(v - exact) / s
                 rows.append({"resolution": e["resolution"], "field": k, "error": float(err), "at": {},
                              "reference_error": float(bars[k] / s), "passed": bool(err <= tol)})
+    what = (f"exact off-centre series (ExactOffCentre, degrees {ref.ex.degrees}, certified tail "
+            f"{ref.ex.error_estimate['relative']:.1e})")
+    return _record(path, solver, scene, entries, rows, what, tol)
+
+
+def _record(path, solver, scene, entries, rows, what, tol, **more):
+    """The grade record: verdict on the finest resolution, observed orders across resolutions."""
+    from ..norms import fit_order
     finest = max(e["resolution"] for e in entries)
     fails = [r for r in rows if r["resolution"] == finest and not r["passed"]]
     orders = {}
@@ -479,8 +504,56 @@ def grade_lesion(path, scene, solver, entries, tol):
                 orders[k] = -fit_order([p[0] for p in pts], [p[1] for p in pts])
     where = lambda r: (" at (" + ", ".join(r["at"]) + ") = (" + ", ".join(f"{v:g}" for v in r["at"].values()) + ")"
                        if r["at"] else "")
-    what = (f"exact off-centre series (ExactOffCentre, degrees {ref.ex.degrees}, certified tail "
-            f"{ref.ex.error_estimate['relative']:.1e})")
     return {"file": path, "solver": solver, "scene": scene.params(), "reference": what, "tol": tol,
-            "finest": finest, "rows": rows, "orders": orders, "passed": not fails,
+            "finest": finest, "rows": rows, "orders": orders, "passed": not fails, **more,
             "failing": [f"{r['field']}{where(r)} (error {r['error']:.2e} > tol {tol:g})" for r in fails]}
+
+
+def _finite_reference(key, scene, ref_tol, _cache={}):
+    """The certified axisym answer of a finite-strain lesion scene (kept for the last few scenes: one
+    file after another of the same scene pays once)."""
+    from ..api import solve
+    if (key, ref_tol) not in _cache:
+        while len(_cache) >= 4:
+            _cache.pop(next(iter(_cache)))
+        _cache[(key, ref_tol)] = solve(scene, "axisym", tol=ref_tol)
+    return _cache[(key, ref_tol)]
+
+
+def _grade_finite(path, scene, solver, entries, tol):
+    """A finite-strain lesion file against the certified axisym answer (module docstring)."""
+    from ..quantities import probe, steady_quantities
+    ref_tol = tol / FINITE_REF_FACTOR
+    sol = _finite_reference(json.dumps(scene.params(), sort_keys=True, default=str), scene, ref_tol)
+    est = sol.error_estimate
+    q = steady_quantities(sol, probe(sol))
+    rel_bar = lambda k: float(est[_BAR_OF.get(k, k)])
+    rows, skipped = [], set()
+    for e in entries:
+        F = sol.fields(_cartesian(e["points"], e["coords"]))
+        for k, vals in e["fields"].items():
+            if k not in FINITE_GRADED:
+                skipped.add(k)
+                continue
+            err = np.abs(vals - np.asarray(F[k])) / q.scales[k]
+            i = int(np.argmax(err))
+            rows.append({"resolution": e["resolution"], "field": k, "error": float(err[i]),
+                         "at": {c: float(e["points"][i, j]) for j, c in enumerate(e["coords"])},
+                         "reference_error": rel_bar(k), "passed": bool(err[i] <= tol)})
+        for k, v in (e.get("scalars") or {}).items():
+            exact = sol.outflow() if k == "outflow" else sol.periphery().get(k)
+            if exact is None or k not in est:
+                skipped.add(k)
+                continue
+            err = abs(v - exact) / q.scales[k]
+            rows.append({"resolution": e["resolution"], "field": k, "error": float(err), "at": {},
+                         "reference_error": rel_bar(k), "passed": bool(err <= tol)})
+    if not rows:
+        raise NotGradable(f"{path}: finite-strain lesion file: none of its columns ({', '.join(sorted(skipped))}) is "
+                          f"covered by the certified reference (gradable: {', '.join(FINITE_GRADED)}, the periphery "
+                          f"maxima, outflow)")
+    what = (f"axisym (P2) certified at tol {ref_tol:g} (estimate {est['relative']:.1e}; {sol.resolution['unknowns']} "
+            f"unknowns, {sol.wall_time:.1f} s)")
+    return _record(path, solver, scene, entries, rows, what, tol,
+                   not_graded=sorted(skipped), **({"note": "not graded (no certified estimate covers them): "
+                                                   + ", ".join(sorted(skipped))} if skipped else {}))

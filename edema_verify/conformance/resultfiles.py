@@ -414,5 +414,7 @@ def grade_markdown(g) -> str:
         L.append(f"| {r['resolution']} | {r['field']} | {r['error']:.2e} | {at} | {r['reference_error']:.1e} | {verdict} |")
     if g["orders"]:
         L += ["", "Observed orders (h = 1/resolution): " + ", ".join(f"{k} {v:.2f}" for k, v in g["orders"].items())]
+    if g.get("note"):
+        L += ["", g["note"]]
     L += ["", "PASS" if g["passed"] else "FAIL: " + "; ".join(g["failing"])]
     return "\n".join(L)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["max_abs", "relative_max", "field_scale", "scalar_scale", "relative_fields", "weighted_l2",
+__all__ = ["max_abs", "relative_max", "field_scale", "field_scales", "scalar_scale", "relative_fields", "weighted_l2",
            "fit_order", "pairwise_orders", "SCALE_FLOOR"]
 
 SCALE_FLOOR = 1e-4
@@ -36,6 +36,12 @@ def relative_max(num, ref) -> float:
 def field_scale(values, p_values) -> float:
     """The scale of a field (module docstring): max|values|, floored at 1e-4 max|p|."""
     return max(max_abs(values), SCALE_FLOOR * max_abs(p_values), 1e-300)
+
+
+def field_scales(fields: dict, keys, p_values) -> dict:
+    """:func:`field_scale` of each of ``keys`` in ``fields`` (the floor computed once)."""
+    floor = max(SCALE_FLOOR * max_abs(p_values), 1e-300)
+    return {k: max(max_abs(fields[k]), floor) for k in keys if k in fields}
 
 
 def scalar_scale(value, p_values) -> float:

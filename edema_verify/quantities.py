@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .norms import field_scale, max_abs, scalar_scale
+from .norms import field_scales, max_abs, scalar_scale
 
 __all__ = ["AT_KEYS", "PERIPHERY", "STEADY_SCALARS", "DYNAMIC_SCALARS", "Quantities", "probe",
            "steady_quantities", "dynamic_quantities", "relative_differences", "estimate_record", "estimated", "worst"]
@@ -59,7 +59,7 @@ def probe(sol, extra=()) -> np.ndarray:
 
 def _scales(fields, scalars):
     p = fields["p"]
-    sc = {k: field_scale(fields[k], p) for k in _SCALE_FIELDS if k in fields}
+    sc = field_scales(fields, _SCALE_FIELDS, p)
     for k in scalars:
         if k in PERIPHERY:
             sc[k] = sc[PERIPHERY[k]]

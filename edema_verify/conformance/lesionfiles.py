@@ -55,7 +55,7 @@ import math
 import numpy as np
 
 from ..errors import ValidationError
-from .resultfiles import FORMAT, Malformed, _NAME, _first_bad, _numbers, _read_text
+from .resultfiles import FORMAT, Malformed, _NAME, _first_bad, _numbers, _read_text, data_row, require_rows
 
 __all__ = ["LESION_KEYS", "FIELDS", "NotGradable", "is_lesion_csv", "is_lesion_json", "load_lesion_result",
            "grade_lesion", "lesion_scene_from"]
@@ -271,23 +271,8 @@ def _csv(path, text):
             if not any(c in _allowed_fields(geo) for c in header):
                 raise Malformed(f"{path}: line {i}: no field column (one of {', '.join(_allowed_fields(geo))})")
             continue
-        if len(cells) != len(header):
-            raise Malformed(f"{path}: line {i}: {len(cells)} values for {len(header)} columns")
-        vals = []
-        for name, c in zip(header, cells):
-            try:
-                v = float(c)
-            except ValueError:
-                raise Malformed(f"{path}: line {i}: column {name}: {c[:40]!r} is not a number") from None
-            if not math.isfinite(v):
-                raise Malformed(f"{path}: line {i}: {'NaN' if math.isnan(v) else c[:40]} in column {name} "
-                                f"(every value must be finite)")
-            vals.append(v)
-        rows.append((i, dict(zip(header, vals))))
-    if header is None:
-        raise Malformed(f"{path}: no header line (column names)")
-    if not rows:
-        raise Malformed(f"{path}: no data rows")
+        rows.append((i, data_row(path, i, header, cells)))
+    require_rows(path, header, rows)
     solver = keys.pop("solver", "")
     scene = lesion_scene_from(keys, path)
     geo = _geometry_of_columns(header)

@@ -127,6 +127,32 @@ def _comment(body, keys, path, i):
     keys[k] = v
 
 
+def data_row(path, i, header, cells) -> dict:
+    """One CSV data line (line number ``i``) as {column: value}: one finite number per column, or
+    Malformed naming the line and the column."""
+    if len(cells) != len(header):
+        raise Malformed(f"{path}: line {i}: {len(cells)} values for {len(header)} columns")
+    vals = []
+    for name, c in zip(header, cells):
+        try:
+            v = float(c)
+        except ValueError:
+            raise Malformed(f"{path}: line {i}: column {name}: {c[:40]!r} is not a number") from None
+        if not math.isfinite(v):
+            raise Malformed(f"{path}: line {i}: {'NaN' if math.isnan(v) else c[:40]} in column {name} "
+                            f"(every value must be finite)")
+        vals.append(v)
+    return dict(zip(header, vals))
+
+
+def require_rows(path, header, rows):
+    """Malformed unless the CSV had a header line and at least one data row."""
+    if header is None:
+        raise Malformed(f"{path}: no header line (column names)")
+    if not rows:
+        raise Malformed(f"{path}: no data rows")
+
+
 def _csv(path):
     keys, header, rows = {}, None, []
     for i, line in enumerate(_read_text(path).splitlines(), 1):
@@ -151,23 +177,8 @@ def _csv(path):
             if not any(c in AT_KEYS for c in header):
                 raise Malformed(f"{path}: line {i}: no field column (one of {', '.join(AT_KEYS)})")
             continue
-        if len(cells) != len(header):
-            raise Malformed(f"{path}: line {i}: {len(cells)} values for {len(header)} columns")
-        vals = []
-        for name, c in zip(header, cells):
-            try:
-                v = float(c)
-            except ValueError:
-                raise Malformed(f"{path}: line {i}: column {name}: {c[:40]!r} is not a number") from None
-            if not math.isfinite(v):
-                raise Malformed(f"{path}: line {i}: {'NaN' if math.isnan(v) else c[:40]} in column {name} "
-                                f"(every value must be finite)")
-            vals.append(v)
-        rows.append((i, dict(zip(header, vals))))
-    if header is None:
-        raise Malformed(f"{path}: no header line (column names)")
-    if not rows:
-        raise Malformed(f"{path}: no data rows")
+        rows.append((i, data_row(path, i, header, cells)))
+    require_rows(path, header, rows)
     scene = _scene_from(dict((k, v) for k, v in keys.items() if k not in ("solver", "name")), path)
     dynamic = scene.regime == "dynamic"
     if dynamic and "t" not in header:

@@ -36,7 +36,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from .errors import ValidationError
-from .scene import Scales, Scene, _finite, from_dimensional as _radial_from_dimensional
+from .scene import Scales, Scene, SceneLoads, _finite, from_dimensional as _radial_from_dimensional
 
 __all__ = ["Lesion", "LesionScene", "FieldForcing", "from_dimensional", "Scales", "ValidationError"]
 
@@ -243,7 +243,7 @@ def _ellipsoids_disjoint(A: Lesion, B: Lesion) -> bool:
 
 
 @dataclass(frozen=True)
-class LesionScene:
+class LesionScene(SceneLoads):
     """One dimensionless problem in the unit ball with lesions (module docstring), validated
     on construction and frozen.
 
@@ -399,30 +399,6 @@ class LesionScene:
             out = np.where(L.contains(X), L.Lp, out)
         return out
 
-    @property
-    def M(self) -> float:
-        """P-wave modulus λ̄ + 2μ̄."""
-        return self.lam + 2.0 * self.mu
-
-    @property
-    def forced(self) -> bool:
-        return self.forcing is not None
-
-    @property
-    def terms(self) -> FieldForcing:
-        """The forcing, or the zero forcing."""
-        return self.forcing if self.forcing is not None else _NO_FORCING
-
-    def replace(self, **changes) -> "LesionScene":
-        """A validated copy with some fields changed."""
-        return dataclasses.replace(self, **changes)
-
-    def loaded(self, theta: float) -> "LesionScene":
-        """Every load (Ȳ and the forcing) scaled by θ: the continuation path."""
-        if theta == 1.0:
-            return self
-        fo = None if self.forcing is None else self.forcing.scaled(theta)
-        return dataclasses.replace(self, Y=theta * self.Y, forcing=fo)
 
     def params(self) -> dict:
         """JSON-ready parameters (``gamma = inf`` as the string 'inf')."""
@@ -466,3 +442,6 @@ def from_dimensional(*, H, K, mu_s, lam_s, Y, Lp_tissue, Gamma, a=None, d=0.0, L
     scene = LesionScene(name=name, kinematics=kinematics, regime=regime, Lp_tissue=base.Lp[0], lesions=lesions,
                         Y=base.Y, gamma=base.gamma, lam=base.lam, mu=base.mu, t_end=base.t_end)
     return scene, scales
+
+
+LesionScene._none = _NO_FORCING

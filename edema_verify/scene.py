@@ -61,6 +61,46 @@ class Forcing:
         R = np.asarray(R, dtype=float)
         return np.zeros_like(R) if self.momentum is None else np.asarray(self.momentum(R, t)) + 0 * R
 
+    def scaled(self, theta: float) -> "Forcing":
+        """Every term multiplied by θ (load continuation)."""
+        m, b, mr, p0 = self.mass, self.momentum, self.mass_rate, self.p_initial
+        return Forcing(mass=None if m is None else (lambda R, Lp, t, m=m: theta * m(R, Lp, t)),
+                       momentum=None if b is None else (lambda R, t, b=b: theta * b(R, t)),
+                       u_outer=theta * self.u_outer, p_outer=theta * self.p_outer, name=self.name,
+                       mass_rate=None if mr is None else (lambda R, Lp, t, mr=mr: theta * mr(R, Lp, t)),
+                       p_initial=None if p0 is None else (lambda R, p0=p0: theta * p0(R)))
+
+
+class SceneLoads:
+    """What every scene (radial :class:`Scene`, :class:`~edema_verify.lesions.LesionScene`) derives
+    from its fields ``lam, mu, Y, forcing``; ``_none`` is the class's zero forcing."""
+
+    @property
+    def M(self) -> float:
+        """P-wave modulus λ̄ + 2μ̄ (= 1 with the paper's scaling)."""
+        return self.lam + 2.0 * self.mu
+
+    @property
+    def forced(self) -> bool:
+        """Does the scene carry manufactured forcing?"""
+        return self.forcing is not None
+
+    @property
+    def terms(self):
+        """The manufactured forcing terms, or the zero forcing (so residuals need no branch)."""
+        return self.forcing if self.forcing is not None else self._none
+
+    def replace(self, **changes):
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    def loaded(self, theta: float):
+        """The same scene with every load (Ȳ and the forcing) scaled by θ: the continuation path."""
+        if theta == 1.0:
+            return self
+        fo = None if self.forcing is None else self.forcing.scaled(theta)
+        return dataclasses.replace(self, Y=theta * self.Y, forcing=fo)
+
 
 def _finite(name, value):
     try:
@@ -73,7 +113,7 @@ def _finite(name, value):
 
 
 @dataclass(frozen=True)
-class Scene:
+class Scene(SceneLoads):
     """One dimensionless problem (MODEL.md), validated on construction and frozen.
 
     Parameters
@@ -195,39 +235,6 @@ class Scene:
         idx = np.searchsorted(np.array(self.edges), R, side="right" if side == "right" else "left")
         return np.asarray(self.Lp)[idx]
 
-    @property
-    def M(self) -> float:
-        """P-wave modulus λ̄ + 2μ̄ (= 1 with the paper's scaling)."""
-        return self.lam + 2.0 * self.mu
-
-    @property
-    def forced(self) -> bool:
-        """Does the scene carry manufactured forcing?"""
-        return self.forcing is not None
-
-    @property
-    def terms(self) -> Forcing:
-        """The manufactured forcing terms, or the zero forcing (so residuals need no branch)."""
-        return self.forcing if self.forcing is not None else _NO_FORCING
-
-    def replace(self, **changes) -> "Scene":
-        """A validated copy with some fields changed."""
-        return dataclasses.replace(self, **changes)
-
-    def loaded(self, theta: float) -> "Scene":
-        """The same scene with every load (Ȳ and the forcing) scaled by θ: continuation path."""
-        if theta == 1.0:
-            return self
-        fo = self.forcing
-        if fo is not None:
-            m, b, mr, p0 = fo.mass, fo.momentum, fo.mass_rate, fo.p_initial
-            fo = Forcing(mass=None if m is None else (lambda R, Lp, t, m=m: theta * m(R, Lp, t)),
-                         momentum=None if b is None else (lambda R, t, b=b: theta * b(R, t)),
-                         u_outer=theta * fo.u_outer, p_outer=theta * fo.p_outer, name=fo.name,
-                         mass_rate=None if mr is None else (lambda R, Lp, t, mr=mr: theta * mr(R, Lp, t)),
-                         p_initial=None if p0 is None else (lambda R, p0=p0: theta * p0(R)))
-        return dataclasses.replace(self, Y=theta * self.Y, forcing=fo)
-
     def params(self) -> dict:
         """JSON-ready parameters (``gamma = inf`` is written as the string 'inf')."""
         d = {"kinematics": self.kinematics, "regime": self.regime,
@@ -242,6 +249,7 @@ class Scene:
 
 
 _NO_FORCING = Forcing(name="none")
+Scene._none = _NO_FORCING
 
 SCENES = {
     "fig3": dict(name="fig3", kinematics="finite", regime="steady", edges=(0.2,), Lp=(10.0, 0.1),

@@ -354,8 +354,9 @@ class SpectralSystem:
         def interp(R):
             R = np.asarray(R, dtype=float)
             flat = R.ravel()
-            lo, hi = (np.searchsorted(edges, v, side="left") for v in (flat.min(), flat.max())) \
-                if flat.size else (0, 0)
+            lo = hi = 0
+            if flat.size and edges.size:
+                lo, hi = np.searchsorted(edges, (flat.min(), flat.max()), side="left")
             if lo == hi:                                     # every point on one piece
                 out = self.P[int(lo)].evaluate(vals[int(lo)], flat)
             else:

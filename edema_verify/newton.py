@@ -46,21 +46,21 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
     x = np.array(x0, dtype=float)
     if F0 is None:
         F0 = F(np.zeros_like(x))
-    load = float(np.max(np.abs(F0))) if F0.size else 0.0
+    load = float(np.abs(F0).max()) if F0.size else 0.0
     Fx = F(x)
     history = []
     eps = np.finfo(float).eps
 
     def converged(x, Fx, dx, norm_A):
         """The test on a full step dx at x (and its record)."""
-        ndx = float(np.max(np.abs(dx)))
-        nx = float(np.max(np.abs(x))) if x.size else 0.0
+        ndx = float(np.abs(dx).max())
+        nx = float(np.abs(x).max()) if x.size else 0.0
         scale = norm_A * nx + load
-        berr = float(np.max(np.abs(Fx))) / scale if scale > 0 else float(np.max(np.abs(Fx)))
+        berr = float(np.abs(Fx).max()) / scale if scale > 0 else float(np.abs(Fx).max())
         step = ndx / (1.0 + nx)
         history.append((berr, step))
         # converged; or stagnated at rounding (a full step changes nothing) with a small residual
-        underflow = float(np.max(np.abs(Fx))) <= 1e3 * np.finfo(float).tiny      # loads below normal range
+        underflow = float(np.abs(Fx).max()) <= 1e3 * np.finfo(float).tiny      # loads below normal range
         at_rounding = berr <= 1e2 * eps and step <= 1e-6     # residual exact to rounding; the step is
         return at_rounding or (step <= xtol and (berr <= ftol or underflow or   # then conditioning noise
                                                  (step <= 1e3 * eps and berr <= 1e3 * ftol)))
@@ -77,7 +77,7 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
         lu = _factor(A, it)
         norm_A = A.norm_inf() if isinstance(A, Banded) else float(np.max(abs(A).sum(axis=1)))
         dx = -lu.solve(Fx)
-        ndx = float(np.max(np.abs(dx)))
+        ndx = float(np.abs(dx).max())
         if not np.isfinite(ndx):
             raise ConvergenceError(f"Newton: non-finite step at iteration {it}")
         if converged(x, Fx, dx, norm_A):
@@ -89,7 +89,7 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
             Fn = F(xn) if ok else None
             if ok and np.all(np.isfinite(Fn)):
                 dbar = -lu.solve(Fn)
-                if float(np.max(np.abs(dbar))) <= (1.0 - lam / 4.0) * ndx or ndx < 1e-14:
+                if float(np.abs(dbar).max()) <= (1.0 - lam / 4.0) * ndx or ndx < 1e-14:
                     break
             lam *= 0.5
             if lam < lam_min:

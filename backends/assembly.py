@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["Local", "assemble_vector", "assemble_matrix", "CHUNK"]
+__all__ = ["Local", "assemble_vector", "assemble_matrix", "gram", "Pattern", "CHUNK"]
 
 CHUNK = 8192       # elements per chunk
 
@@ -71,3 +71,45 @@ def assemble_matrix(test: Local, trial: Local, tau, D, w):
     K = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(test.N, trial.N))
     return K.tocsr()
+
+
+def gram(S, w, sl):
+    """The weighted Gram blocks of local functions on the elements ``sl``: M (nc, K, nloc, K, nloc) with
+    M[e, k, i, l, j] = Σ_q w_eq S_k[i, e, q] S_l[j, e, q], for ``S`` (K, nloc, nel, nq) (K pointwise maps
+    of each local basis function, e.g. ∂ρφ, ∂zφ, φ/ρ, φ) and positive weights ``w`` (nel, nq): one
+    batched matrix product per chunk. The element matrices of every constant-coefficient bilinear
+    form of these maps are linear combinations of its blocks."""
+    K, nloc, _, nq = S.shape
+    A = S[:, :, sl, :] * np.sqrt(w[sl])[None, None]                           # (K, nloc, nc, nq)
+    A = A.transpose(2, 0, 1, 3).reshape(-1, K * nloc, nq)
+    M = np.matmul(A, A.transpose(0, 2, 1))
+    return M.reshape(-1, K, nloc, K, nloc)
+
+
+class Pattern:
+    """The global sparsity of element matrices on scalar dofs ``dofs`` (nel, nloc), computed once:
+    each entry (e, i, j) of an element matrix has its slot in the CSR arrays, so a matrix is one
+    ``bincount`` per component instead of a COO → CSR conversion (which dominated at 1e6
+    unknowns). Vector blocks (interleaved components) come out as BSR and are converted to CSR."""
+
+    def __init__(self, dofs, N):
+        dofs = np.asarray(dofs, dtype=np.int64)
+        key = (dofs[:, :, None] * N + dofs[:, None, :]).ravel()
+        uniq, self.slot = np.unique(key, return_inverse=True)
+        rows = uniq // N
+        self.indices = (uniq - rows * N).astype(np.int32 if N < 2 ** 31 - 1 else np.int64)
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=N))]).astype(self.indices.dtype)
+        self.N, self.nnz = N, uniq.size
+
+    def matrix(self, loc):
+        """The summed matrix of element blocks ``loc``: (nel, nloc, nloc) (CSR, N × N) or
+        (nel, nloc, b1, nloc, b2) (rows i·b1 + c, columns j·b2 + d; CSR, N b1 × N b2)."""
+        if loc.ndim == 3:
+            data = np.bincount(self.slot, loc.ravel(), minlength=self.nnz)
+            return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.N, self.N))
+        nel, nl, b1, _, b2 = loc.shape
+        data = np.empty((self.nnz, b1, b2))
+        for c in range(b1):
+            for d in range(b2):
+                data[:, c, d] = np.bincount(self.slot, loc[:, :, c, :, d].ravel(), minlength=self.nnz)
+        return sp.bsr_matrix((data, self.indices, self.indptr), shape=(self.N * b1, self.N * b2)).tocsr()

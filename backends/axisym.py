@@ -1,5 +1,6 @@
-"""Axisymmetric Galerkin backend for lesion scenes: Lagrange P2 (``axisym``) or P1 (``axisym-p1``)
-for u = (u_ρ, u_z) and p on the meridian half-disc (scikit-fem), small and finite strain, steady.
+"""Axisymmetric Galerkin backend for lesion scenes: Lagrange P2 (``axisym``), P1 (``axisym-p1``), P3
+or P4 (``AxisymBackend(3 | 4)``, named ``axisym-p3``, ``axisym-p4``) for u = (u_ρ, u_z) and p on the
+meridian half-disc (scikit-fem), small and finite strain, steady.
 
 The weak forms are :mod:`~edema_verify.backends.forms`'s, with the meridian gradient
 (frame (ρ, z, φ), hoop strain u_ρ/ρ in slot (2, 2), so F is the 3×3 diag-block
@@ -16,15 +17,28 @@ neo-Hookean P, R = J|F⁻ᵀN| (small strain: ∇p, Lp (Y − p), σ − pI, 1).
 The axis conditions are u_ρ = 0 (imposed) and, naturally, ∂ρ p = ∂ρ u_z = 0 (every
 term carries ρ).
 
-**Small strain** is linear and p does not see u, so the solve is one Newton step from the
+**Small strain** is linear and p does not see u, so the solve is one linear step from the
 Dirichlet lift for p (the modified Helmholtz problem −∇·∇p = Lp (Y − p) + q_m), then one for u
-((λ + 2μ)∇(∇·u) − μ∇×∇×u = ∇p − b). Each step is verified: the residual after the step must
-have a normwise backward error ≤ ``FTOL``, else :class:`~edema_verify.errors.ConvergenceError`.
-Linear solver: SuperLU (scipy ``splu``, minimum-degree ordering on AᵀA + A, symmetric mode:
-both blocks are symmetric positive definite) up to ``AUTO_DIRECT`` unknowns per block, above
-that conjugate gradients preconditioned by pyamg smoothed aggregation; ``solver="direct" |
-"amg"`` forces one. On these 2-D meshes SuperLU was the faster of the two at every size
-measured (up to 0.9e6 unknowns).
+((λ + 2μ)∇(∇·u) − μ∇×∇×u = ∇p − b), on matrices assembled directly once per mesh
+(:meth:`MeridianSystem.small_operators`: element matrices from the Gram blocks of (∂ρφ, ∂zφ, φ/ρ, φ)
+and the forms' constant small-strain tangents; equal to the pointwise-tangent :meth:`jacobian` to
+rounding). Each step is verified: the residual after the step must have a normwise backward error
+≤ ``FTOL``, else :class:`~edema_verify.errors.ConvergenceError`.
+Linear solver (``solver="auto"``): SuperLU (scipy ``splu``, minimum-degree ordering on AᵀA + A,
+symmetric mode: both blocks are symmetric positive definite) up to ``AUTO_DIRECT`` unknowns per
+block; above that conjugate gradients (relative residual ``CG_RTOL``) preconditioned by one V-cycle
+of geometric multigrid (``"mg"``, reported as ``mg-cg``): P2 → P1 (P3/P4: P_k → P2 → P1) on the same
+mesh, then P1 on each coarser nested level down to the gmsh mesh (:meth:`MeridianSystem.prolongations`),
+Galerkin coarse operators, one forward / one backward Gauss–Seidel sweep (two each for P3/P4), SuperLU
+on the coarsest level (pyamg's MultilevelSolver). ``"direct"``, ``"mg"`` or ``"amg"`` (CG with pyamg smoothed aggregation, as
+before) force one. Measured (one lesion, P2, n = 4; the lesion bench study, fresh worker, single
+thread): SuperLU's fill made its time per unknown grow (40 → 98 µs/unknown from 1.5e4 to 9.2e5
+unknowns with the former assembly; its u factorisation alone 3.7 s at 1.5e5 unknowns), while the
+multigrid CG takes 16 (p) and 29–30 (u) iterations at every level 3–5 and the whole small-strain
+solve costs 9.9, 7.0, 11.6, 17.6 µs/unknown at 1.5e4, 5.8e4, 2.3e5, 9.2e5 unknowns and 2.4–1.4 kB
+(README; the rise past 1e5 is memory bandwidth on a shared machine: the matrix-vector products and
+Gauss–Seidel sweeps stay in cache up to level 4, and the iteration counts do not grow); the
+crossover of the two solvers is at 1–2e4 unknowns per block.
 
 **Finite strain**: :func:`edema_verify.newton.solve_nonlinear` on the free dofs (the Dirichlet
 data lifted): Newton from the coarser level's answer (``guess``), else from the small-strain
@@ -36,7 +50,10 @@ against the radial ``spectral`` backend, by manufactured solutions in (ρ, z), a
 identity of its pressure with the linear Eulerian problem on the deformed mesh
 (tests/test_axisym_finite.py).
 
-Geometry: isoparametric P2 (curved) for P2, straight for P1 (:mod:`edema_verify.meshing`).
+Geometry: isoparametric P2 (curved) for P2, straight for P1 (:mod:`edema_verify.meshing`); P3/P4
+carry their own isoparametric P_k geometry (:func:`edema_verify.meshing.high_order_geometry`: every
+element the image of a reference sub-triangle under its gmsh ancestor's exact curved map, a smooth
+polynomial blend of the circle arcs, interpolated at the P_k nodes; area and arc length converge at 2k).
 **Post-processing**: u and p are the element polynomials; their gradients are recovered
 (:mod:`~edema_verify.backends.recovery`: polynomial-preserving patch fits of degree k + 1 per
 region, two-sided across a lesion circle, parity imposed on the axis), the hoop strain is the
@@ -45,9 +62,26 @@ derived fields (J, strains, stresses, the maxima) at 2 in the max norm for P1 an
 3 for P2 (2 at the coarse mesh's vertices, where the Galerkin solution is not superclose), so
 ``--tol`` certifies at ``certify_order = 2`` for both, with a floor on the periphery maxima
 (:meth:`AxisymBackend._solve_tol`).
+
+**P3, P4** (measured against the exact off-centre reference, a = 0.25, d = 0.35, Γ̄ = 1, n = 2, levels
+0–3, tests/test_axisym_ho.py): L² orders of p and u 3.86–4.00 (P3) and 4.77–4.98 (P4) pairwise,
+element gradients 2.9–3.0 and 3.8–4.0, recovered gradients 4.0–4.9 and 5.3–5.8. In the certified
+quantities (a = 0.2, d = 0.3) the ratios per halving once asymptotic are 10–27 (P3) and 13–33 (P4),
+the periphery maxima faster and less regularly, so ``certify_order`` is 3.5 and 4.5: with SAFETY
+1.5 the Richardson estimate still bounds the error for any true order ≥ k (1.5 (2^k − 1)/(2^q − 1)
+≥ 1). Their errors sit at the lesion: n = 2 and n = 5 give the same errors, so P3/P4 use n = 2
+and a/4 at the circle (``lesion_cells``). The periphery floor applies only where the last ratio
+exceeds 2^(q+½) (a crossing), at ``MAX_FLOOR_HO`` × the last difference. P4 small strain certifies
+1e-6 at n = 2, level 3 (2.8e5 unknowns) in 14 s at load 2.7 (estimate ÷ true error 1.8–9.8 over
+every quantity); finite strain in 138 s (the coupled Newton: SuperLU on the nonsymmetric Jacobian
+and its pointwise-tangent assembly). P3 certifies 1e-5 at level 4 (6.2e5 unknowns, estimate 7.7e-7,
+÷ true error 1.15–2.93) in 38 s; on the n = 4, a/3 meshes its principal compressive stress maximum
+stalled near 1e-6 (true error 1.9e-6 → 1.2e-6 from level 2 to 3 while the difference was 7.7e-7),
+so P3 is offered for tolerances down to 1e-5 only.
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 
@@ -59,7 +93,8 @@ from edema_verify import physics, physics3d
 from edema_verify.errors import ConvergenceError, Unsupported, ValidationError
 from edema_verify.backends.refsearch import polish_maxima
 from edema_verify.newton import verified_linear_step
-from edema_verify.meshing import AXIS, OUTER, MeridianMesh, inv2, locate, map_jacobian, meridian_mesh, p2_shape
+from edema_verify.meshing import (AXIS, OUTER, MeridianMesh, high_order_geometry, inv2, lagrange_shape, locate,
+                                  map_jacobian, meridian_mesh, p2_shape, skfem_high_order)
 
 from . import forms
 from .assembly import Local, assemble_matrix, assemble_vector
@@ -69,26 +104,40 @@ __all__ = ["AxisymBackend", "MeridianSystem", "AxisymSolution", "solve_spd", "me
 
 FTOL = 1e-10           # backward error a verified linear solve must reach
 MAX_FLOOR = 1.0        # periphery maxima: estimate >= MAX_FLOOR x last difference (AxisymBackend._solve_tol)
-AUTO_DIRECT = 1_500_000  # unknowns per block above which "auto" switches to AMG-CG
+MAX_FLOOR_HO = 0.5     # the same for P3/P4, where the last ratio exceeds 2^(q+1/2) (a crossing)
+AUTO_DIRECT = 15_000     # unknowns per block above which "auto" switches to multigrid CG (measured crossover)
+#: the same for the elasticity block per degree: P3/P4 rows are denser (Gauss–Seidel sweeps cost more, CG needs
+#: more of them), SuperLU wins longer (measured at 1.5e5 P4 unknowns: 2.0 s against 3.7 s; the pressure block
+#: keeps AUTO_DIRECT: multigrid is the faster there at every degree, 13 iterations at P4)
+AUTO_DIRECT_BY_DEGREE = {1: AUTO_DIRECT, 2: AUTO_DIRECT, 3: 100_000, 4: 300_000}
+SOLVERS = ("auto", "direct", "mg", "amg")
+CG_RTOL = 1e-13        # relative residual (2-norm) of the iterative solves
 _PACK = (np.array([0, 0, 1, 1, 2]), np.array([0, 1, 0, 1, 2]))
 
 
-def mesh_for(scene, n: int, level: int = 0) -> MeridianMesh:
-    """The checked meridian mesh of a lesion scene (spherical lesions on the axis)."""
+def mesh_for(scene, n: int, level: int = 0, lesion_cells: int = 3) -> MeridianMesh:
+    """The checked meridian mesh of a lesion scene (spherical lesions on the axis); level-0 cells of
+    size at most a/``lesion_cells`` at a lesion circle (:func:`~edema_verify.meshing.coarse_mesh`)."""
     les = []
     for L in scene.lesions:
         if not L.is_sphere:
             raise Unsupported("axisym meshes spherical lesions only (spheroids are specified, not yet meshed)")
         les.append((L.centre[2], L.radius))
-    return meridian_mesh(tuple(les), int(n), int(level), bool(scene.symmetric_in_z))
+    return meridian_mesh(tuple(les), int(n), int(level), bool(scene.symmetric_in_z), int(lesion_cells))
 
 
-def solve_spd(A, b, solver="auto", near_null=None):
-    """x with A x = b for a symmetric positive definite A: SuperLU or pyamg-CG (module docstring).
-    Returns (x, name of the solver used)."""
-    if solver not in ("auto", "direct", "amg"):
-        raise ValidationError(f"solver must be 'auto', 'direct' or 'amg', got {solver!r}")
-    if solver == "direct" or (solver == "auto" and A.shape[0] <= AUTO_DIRECT):
+def solve_spd(A, b, solver="auto", near_null=None, hierarchy=None, sweeps=1, direct_max=None):
+    """x with A x = b for a symmetric positive definite A: SuperLU, geometric-multigrid CG or pyamg
+    smoothed-aggregation CG (module docstring). ``hierarchy()`` gives the prolongations of the
+    multigrid (:meth:`MeridianSystem.prolongations`), ``sweeps`` its Gauss–Seidel sweeps before and after
+    each coarse correction; "auto" is SuperLU up to ``AUTO_DIRECT``
+    unknowns, above that multigrid (SA-AMG without a hierarchy). Returns (x, name of the solver used)."""
+    if solver not in SOLVERS:
+        raise ValidationError(f"solver must be one of {', '.join(map(repr, SOLVERS))}, got {solver!r}")
+    if solver == "auto":
+        solver = "direct" if A.shape[0] <= (AUTO_DIRECT if direct_max is None else direct_max) else \
+            ("mg" if hierarchy is not None else "amg")
+    if solver == "direct":
         try:
             lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                            options={"SymmetricMode": True})
@@ -98,13 +147,62 @@ def solve_spd(A, b, solver="auto", near_null=None):
     try:
         import pyamg
     except ImportError:
-        raise Unsupported("the AMG solver needs pyamg (pip install pyamg); use solver='direct'") from None
+        raise Unsupported("the iterative solvers need pyamg (pip install pyamg); use solver='direct'") from None
     A = sp.csr_matrix(A)
-    ml = pyamg.smoothed_aggregation_solver(A, B=near_null, max_coarse=500)
-    x, info = spla.cg(A, b, rtol=1e-13, atol=0.0, maxiter=2000, M=ml.aspreconditioner())
+    if solver == "mg":
+        if hierarchy is None:
+            raise ValidationError("solver 'mg' needs the mesh hierarchy (a MeridianSystem's solve)")
+        M, name = _multigrid(A, hierarchy(), sweeps).aspreconditioner(cycle="V"), "mg-cg"
+    else:
+        M, name = pyamg.smoothed_aggregation_solver(A, B=near_null, max_coarse=500).aspreconditioner(), "pyamg-cg"
+    it = [0]
+    x, info = spla.cg(A, b, rtol=CG_RTOL, atol=0.0, maxiter=2000, M=M,
+                      callback=lambda xk: it.__setitem__(0, it[0] + 1))
     if info != 0:
-        raise ConvergenceError(f"axisym: AMG-preconditioned CG did not converge (info {info})")
-    return x, "pyamg-cg"
+        raise ConvergenceError(f"axisym: {name} did not converge (info {info} after {it[0]} iterations)")
+    return x, name
+
+
+def _multigrid(A, prolongations, sweeps=1):
+    """The V-cycle (pyamg's MultilevelSolver) of A with the given prolongations (finest first) and
+    Galerkin coarse operators PᵀAP: one forward Gauss–Seidel sweep before, one backward after (a
+    symmetric preconditioner for CG), SuperLU on the coarsest level."""
+    from pyamg.multilevel import MultilevelSolver
+    from pyamg.relaxation.smoothing import change_smoothers
+    levels = []
+    for P in prolongations:
+        L = MultilevelSolver.Level()
+        L.A, L.P, L.R = A, P, sp.csr_matrix(P.T)
+        levels.append(L)
+        A = sp.csr_matrix(L.R @ A @ P)
+    L = MultilevelSolver.Level()
+    L.A = A
+    levels.append(L)
+    ml = MultilevelSolver(levels, coarse_solver="splu")
+    change_smoothers(ml, ("gauss_seidel", {"sweep": "forward", "iterations": sweeps}),
+                     ("gauss_seidel", {"sweep": "backward", "iterations": sweeps}))
+    return ml
+
+
+def _parents(scene, mesh):
+    """The nested coarser meshes of ``mesh`` (its level − 1 down to 0), if it is a refinement: the
+    scene's meshes, or a mesh with the same triangles (a deformed or straightened copy)."""
+    out, m = [], mesh
+    if m.level > 0 and "parent" not in m._cache:
+        try:
+            ref = mesh_for(scene, m.n, m.level)
+        except Exception:                 # not the scene's mesh: no hierarchy below it
+            return out
+        if ref.t.shape != m.t.shape or not np.array_equal(ref.t, m.t):
+            return out
+        m = ref
+    while "parent" in m._cache:
+        par = m._cache["parent"]
+        if m.p.shape[1] != par.p.shape[1] + par.facets.shape[1]:
+            break
+        out.append(par)
+        m = par
+    return out
 
 
 class MeridianSystem:
@@ -116,11 +214,13 @@ class MeridianSystem:
         self.scene, self.mesh, self.degree, self.curved = scene, mesh, degree, curved
         s = scene
         kin, lam, mu = s.kinematics, s.lam, s.mu
-        m = mesh.skfem(curved)
-        E = ElementTriP2() if degree == 2 else ElementTriP1()
+        from edema_verify.meshing import _lagrange_element
+        if degree > 2 and not curved:
+            raise ValidationError(f"P{degree} uses its own curved geometry (curved=True)")
+        m = mesh.skfem(curved) if degree <= 2 else skfem_high_order(mesh, degree)
+        E = _lagrange_element(degree)
         q = 2 * degree + 2
         self.bp = Basis(m, E, intorder=q)
-        self.bu = Basis(m, ElementVector(E), quadrature=self.bp.quadrature)
         self.rho, self.z = np.asarray(self.bp.global_coordinates())
         X3 = np.stack([self.rho, 0 * self.rho, self.z], -1)
         lp = np.array([s.Lp_tissue] + [L.Lp for L in s.lesions])
@@ -156,7 +256,7 @@ class MeridianSystem:
         self.Iu = np.setdiff1d(np.arange(2 * nd), self.Du)
         self.Ip = np.setdiff1d(np.arange(nd), self.Dp)
 
-        self.loc_u, self.loc_p = Local(self.bu), Local(self.bp)
+        self.loc_p = Local(self.bp)
         self.w = np.asarray(self.bp.dx) * self.rho
 
         @LinearForm
@@ -173,7 +273,23 @@ class MeridianSystem:
             H = forms.axisym_gradient(a[0], a[1], du.grad[0], du.grad[1], w.rho)
             return w.rho * s.gamma * forms.drobin_factor(w.H0, w.N, H, kin) * w.jump * v
 
-        self._facet_forms = dict(res_robin=res_robin, k_robin_pp=k_robin_pp, k_robin_pu=k_robin_pu)
+        @LinearForm
+        def rhs_robin(v, w):
+            return w.rho * s.gamma * w.pout * v
+
+        self._facet_forms = dict(res_robin=res_robin, k_robin_pp=k_robin_pp, k_robin_pu=k_robin_pu,
+                                 rhs_robin=rhs_robin)
+        self._ops = None
+
+    @functools.cached_property
+    def bu(self):
+        """The vector basis of u (built on first use: the small-strain solve does not need it)."""
+        from skfem import Basis, ElementVector
+        return Basis(self.bp.mesh, ElementVector(self.bp.elem), quadrature=self.bp.quadrature)
+
+    @functools.cached_property
+    def loc_u(self):
+        return Local(self.bu)
 
     # ---- pointwise maps of local basis functions (chunk ``sl`` of the elements) -------------
     def _H(self, value, grad, sl):
@@ -315,10 +431,133 @@ class MeridianSystem:
                 out["pp"] = out["pp"] + asm(ff["k_robin_pp"], self.fp, rho=self.rho_f, R=Rf)
         return out
 
-    def _step(self, K, R, x, I, solver, near_null=None):
+    # ---- small strain: the linear systems, assembled directly -------------------------------
+    def small_operators(self):
+        """The small-strain residual as matrices, R_p = K_pp p − f_p and R_u = K_uu u + K_up p − f_u
+        (full size, rows: test dofs), assembled once per mesh from the Gram blocks of the four
+        pointwise maps (∂ρφ, ∂zφ, φ/ρ, φ) of the scalar basis (:func:`~.assembly.gram`, weight ρ dx):
+        K_pp = ∫ (∇φ_i·∇φ_j + Lp φ_i φ_j) ρ + Γ∮ φ_i φ_j ρ, and K_uu, K_up with the constant 5×5 (and
+        5×1) tangents of :func:`forms.dstress` at zero strain along the five meridian entries of H
+        (so the physics is still the forms'; equal to :meth:`jacobian`'s blocks to rounding:
+        tests/test_axisym.py). The same systems as the pointwise-tangent assembly, at a fraction of
+        its cost. Returns a dict (cached)."""
+        if self._ops is not None:
+            return self._ops
+        from skfem import asm
+        from .assembly import CHUNK, Pattern, gram
+        s = self.scene
+        if s.kinematics != "small":
+            raise Unsupported("small_operators are the small-strain systems")
+        E = np.zeros((5, 3, 3))
+        E[np.arange(5), _PACK[0], _PACK[1]] = 1.0
+        z5 = np.zeros(5)
+        C = self._flat(forms.dstress(0 * E, z5, s.lam, s.mu, E, z5, "small")).T         # C[m, n]: T_m along H_n
+        cp = self._flat(forms.dstress(0 * E[:1], np.zeros(1), s.lam, s.mu, 0 * E[:1], np.ones(1), "small"))[0]
+        loc = self.loc_p
+        nl, nel, nd = loc.nloc, loc.nel, self.nd
+        slot = {0: (0, 1, 4), 1: (2, 3, None)}          # flat entry of H(φ e_c) for the maps (∂ρ, ∂z, hoop)
+        dofs = loc.dofs.T                                                                 # (nel, nl)
+        vd = np.stack([2 * dofs, 2 * dofs + 1], -1).reshape(nel, 2 * nl)                # (i, c) -> 2i + c
+        Lpp, Luu, Lup = np.empty((nel, nl, nl)), np.zeros((nel, nl, 2, nl, 2)), np.zeros((nel, nl, 2, nl, 1))
+        fp, fu = np.zeros(nd), np.zeros(2 * nd)
+        src = (self.Lp * s.Y + self.qm) * self.w
+        bw = self.b[..., :2] * self.w[..., None]
+        for a in range(0, nel, CHUNK):
+            sl = slice(a, min(a + CHUNK, nel))
+            V = np.stack([loc.value[i][sl] for i in range(nl)])                         # (nl, nc, nq)
+            S = np.stack([np.stack([loc.grad[i][0][sl] for i in range(nl)]),
+                          np.stack([loc.grad[i][1][sl] for i in range(nl)]), V / self.rho[None, sl], V])
+            M = gram(S, self.w[sl], slice(None))                                          # (nc, 4, nl, 4, nl)
+            del S
+            ML = np.einsum("ieq,jeq,eq->eij", V, V, self.Lp[sl] * self.w[sl])
+            Lpp[sl] = M[:, 0, :, 0] + M[:, 1, :, 1] + ML
+            Kuu, Kup = Luu[sl], Lup[sl, :, :, :, 0]
+            for c in (0, 1):
+                for k, mk in enumerate(slot[c]):
+                    if mk is None:
+                        continue
+                    Kup[:, :, c] += cp[mk] * M[:, k, :, 3]
+                    for d in (0, 1):
+                        for l, ml in enumerate(slot[d]):
+                            if ml is not None and C[mk, ml] != 0.0:
+                                Kuu[:, :, c, :, d] += C[mk, ml] * M[:, k, :, l]
+            del M
+            fp += np.bincount(dofs[sl].T.ravel(), np.einsum("ieq,eq->ie", V, src[sl]).ravel(), minlength=nd)
+            fb = np.einsum("ieq,eqc->eic", V, bw[sl])                                     # (nc, nl, 2)
+            fu += np.bincount(vd[sl].ravel(), fb.reshape(-1, 2 * nl).ravel(), minlength=2 * nd)
+        pat = Pattern(dofs, nd)
+        Kpp, Kuu, Kup = pat.matrix(Lpp), pat.matrix(Luu), pat.matrix(Lup)
+        del Lpp, Luu, Lup, pat
+        if self.robin:
+            ff = self._facet_forms
+            Kpp = Kpp + asm(ff["k_robin_pp"], self.fp, rho=self.rho_f, R=np.ones_like(self.rho_f))
+            if np.any(self.p_out_f != 0.0):
+                fp = fp + asm(ff["rhs_robin"], self.fp, rho=self.rho_f, pout=self.p_out_f)
+        self._ops = {"Kpp": sp.csr_matrix(Kpp), "fp": fp, "Kuu": Kuu, "Kup": Kup, "fu": fu}
+        return self._ops
+
+    def small_residual(self, xu, xp):
+        """(R_u, R_p) of the small-strain problem from :meth:`small_operators` (= :meth:`residual`)."""
+        o = self.small_operators()
+        return o["Kuu"] @ xu + o["Kup"] @ xp - o["fu"], o["Kpp"] @ xp - o["fp"]
+
+    def prolongations(self, I, ncomp):
+        """The multigrid hierarchy of a block with free dofs ``I`` (``ncomp`` interleaved components
+        per scalar dof): prolongations, finest first, on this mesh P_k → P2 (k = 3, 4) → P1 (the
+        coarse Lagrange functions at the fine nodes; skipped for P1), then P1 on each coarser nested
+        level (the mesh's refinement parents: a new vertex is the midpoint of a parent edge, so its
+        row is ½, ½), each restricted to the free dofs (a coarse function is free when it vanishes
+        at every fine Dirichlet dof). The degree steps are exactly nested; the level steps are away
+        from the curves (the snapped nodes), which the Galerkin coarse operators absorb."""
+        from skfem import MeshTri1
+        from skfem.assembly import Dofs
+        from edema_verify.meshing import _lagrange_element
+        m, nv = self.mesh, self.mesh.p.shape[1]
+        if self.degree > 1 and not np.array_equal(self.bp.element_dofs[:3], m.t):
+            raise ConvergenceError("axisym: the vertex dofs are not the vertices (multigrid)")
+
+        def between(kf, kc, ed_f, ed_c, nf, nc):                   # P_kc → P_kf on the same elements
+            ref = np.asarray(_lagrange_element(kf).doflocs, dtype=float)
+            N = (lagrange_shape(kc, ref[:, 0], ref[:, 1])[0] if kc > 1
+                 else np.stack([1.0 - ref[:, 0] - ref[:, 1], ref[:, 0], ref[:, 1]]))        # (nl_c, nl_f)
+            r = np.broadcast_to(ed_f[None], (N.shape[0],) + ed_f.shape)
+            c = np.broadcast_to(ed_c[:, None], r.shape)
+            v = np.broadcast_to(N[:, :, None], r.shape)
+            keep = np.abs(v) > 1e-13
+            r, c, v = r[keep], c[keep], v[keep]
+            _, first = np.unique(r.astype(np.int64) * nc + c, return_index=True)
+            return sp.csr_matrix((v[first], (r[first], c[first])), shape=(nf, nc))
+        Ps = []
+        if self.degree > 2:
+            ed2 = Dofs(MeshTri1(m.p, m.t), _lagrange_element(2)).element_dofs
+            nd2 = int(ed2.max()) + 1
+            Ps += [between(self.degree, 2, self.bp.element_dofs, ed2, self.nd, nd2), between(2, 1, ed2, m.t, nd2, nv)]
+        elif self.degree == 2:
+            Ps.append(between(2, 1, self.bp.element_dofs, m.t, self.nd, nv))
+        for par in _parents(self.scene, m):
+            f, npv = par.facets, par.p.shape[1]
+            nf = f.shape[1]
+            Ps.append(sp.csr_matrix((np.concatenate([np.ones(npv), np.full(2 * nf, 0.5)]),
+                                     (np.concatenate([np.arange(npv), npv + np.arange(nf), npv + np.arange(nf)]),
+                                      np.concatenate([np.arange(npv), f[0], f[1]]))), shape=(npv + nf, npv)))
+        free = np.zeros(ncomp * self.nd, bool)
+        free[I] = True
+        E = sp.identity(ncomp, format="csr")
+        out = []
+        for P in Ps:
+            P = sp.kron(P, E, format="csr") if ncomp > 1 else P
+            P.eliminate_zeros()
+            cfree = np.diff(sp.csc_matrix(P[~free]).indptr) == 0
+            out.append(sp.csr_matrix(P[free][:, cfree]))
+            free = cfree
+        return out
+
+    def _step(self, K, R, x, I, solver, near_null=None, ncomp=1):
         """x + δ with K_II δ_I = −R_I (δ = 0 on the Dirichlet dofs)."""
         A = sp.csr_matrix(K)[I][:, I]
-        d, used = solve_spd(A, -R[I], solver, near_null)
+        d, used = solve_spd(A, -R[I], solver, near_null, hierarchy=lambda: self.prolongations(I, ncomp),
+                            sweeps=1 if self.degree <= 2 else 2,
+                            direct_max=AUTO_DIRECT if ncomp == 1 else AUTO_DIRECT_BY_DEGREE[self.degree])
         x = x.copy()
         x[I] += d
         return x, A, used
@@ -326,35 +565,33 @@ class MeridianSystem:
     def solve_pressure(self, solver="auto"):
         """The small-strain pressure alone (the modified Helmholtz problem, one verified linear
         step; p does not see u in small strain). Returns (xp, backward error)."""
-        xu, xp = self.lift()
-        _, R0 = self.residual(xu, xp)
-        K = self.jacobian(xu, xp, blocks=("pp",))["pp"]
-        xp, A, used = self._step(K, R0, xp, self.Ip, solver)
-        _, R = self.residual(xu, xp)
-        return xp, verified_linear_step(R, R0, A, xp, self.Ip, FTOL, f"axisym: the p solve ({used})")
+        o = self.small_operators()
+        _, xp = self.lift()
+        Rp0 = o["Kpp"] @ xp - o["fp"]
+        xp, A, used = self._step(o["Kpp"], Rp0, xp, self.Ip, solver)
+        Rp = o["Kpp"] @ xp - o["fp"]
+        return xp, verified_linear_step(Rp, Rp0, A, xp, self.Ip, FTOL, f"axisym: the p solve ({used})")
 
     def solve_small(self, solver="auto"):
-        """The small-strain answer: one verified Newton step for p, then one for u (module docstring).
-        Returns (xu, xp, info)."""
+        """The small-strain answer: one verified linear step for p, then one for u, on the systems of
+        :meth:`small_operators` (module docstring). Returns (xu, xp, info)."""
         if self.scene.kinematics != "small":
             raise Unsupported("solve_small is the small-strain solve; finite strain: solve_finite")
+        o = self.small_operators()
         xu, xp = self.lift()
         info = {}
-        _, Rp0 = self.residual(xu, xp)
-        Kpp = self.jacobian(xu, xp, blocks=("pp",))["pp"]
-        xp, App, info["solver_p"] = self._step(Kpp, Rp0, xp, self.Ip, solver)
-        Ru0, Rp = self.residual(xu, xp)
-        Kuu = self.jacobian(xu, xp, blocks=("uu",))["uu"]
+        Rp0 = o["Kpp"] @ xp - o["fp"]
+        xp, App, info["solver_p"] = self._step(o["Kpp"], Rp0, xp, self.Ip, solver)
+        Ru0 = o["Kuu"] @ xu + o["Kup"] @ xp - o["fu"]
         comp = self.Iu % 2
         B = np.stack([comp == 0, comp == 1], axis=1).astype(float)
-        xu, Auu, info["solver_u"] = self._step(Kuu, Ru0, xu, self.Iu, solver, near_null=B)
-        Ru, Rp = self.residual(xu, xp)
+        xu, Auu, info["solver_u"] = self._step(o["Kuu"], Ru0, xu, self.Iu, solver, near_null=B, ncomp=2)
+        Ru, Rp = self.small_residual(xu, xp)
         berr = {}
         for k, (R, R0, A, x, I) in {"p": (Rp, Rp0, App, xp, self.Ip), "u": (Ru, Ru0, Auu, xu, self.Iu)}.items():
             berr[k] = verified_linear_step(R, R0, A, x, I, FTOL, f"axisym: the {k} solve ({info['solver_' + k]})")
         info["backward_error"] = berr
         return xu, xp, info
-
 
     def admissible(self, xu, xp) -> bool:
         """J > 0 at every quadrature point (and the hoop stretch 1 + u_ρ/ρ > 0)."""
@@ -373,6 +610,7 @@ class MeridianSystem:
         free = lambda sc: _Free(self if sc is self.scene else make_system(sc))
         first = _Free(self)
         w = None if warm is None else first.pack(*warm)
+        newton_opts.setdefault("permc_spec", "MMD_AT_PLUS_A")     # the 2-D Jacobian is structurally symmetric
         sysf, res, info = solve_nonlinear(self.scene, lambda sc: first if sc is self.scene else free(sc),
                                           lambda st: np.zeros(st.n), warm=w, **newton_opts)
         xu, xp = first.unpack(res.x)
@@ -416,8 +654,8 @@ class _Free:
 
 # ---- the answer ----------------------------------------------------------------
 def _shape(degree, xi, eta):
-    if degree == 2:
-        return p2_shape(xi, eta)
+    if degree >= 2:
+        return lagrange_shape(degree, xi, eta)
     one, zero = np.ones_like(xi), np.zeros_like(xi)
     return np.array([1.0 - xi - eta, xi, eta]), np.array([[-one, one, zero], [-one, zero, one]])
 
@@ -450,7 +688,8 @@ class AxisymSolution:
         self.iterations = 1
         self.error_estimate = None
         self._edofs = system.bp.element_dofs
-        self._X6 = self.mesh.nodes()
+        self._gdeg = max(self.degree, 2)                   # geometry: P2 (straight for P1) or P_k
+        self._X6 = self.mesh.nodes() if self.degree <= 2 else high_order_geometry(self.mesh, self.degree)[1]
         if not self.curved:
             self._X6 = self._X6.copy()
             self._X6[:, 3:] = 0.5 * (self._X6[:, [0, 1, 0]] + self._X6[:, [1, 2, 2]])
@@ -482,8 +721,8 @@ class AxisymSolution:
     def _at(self, elem, ref):
         """Meridian values at reference points ``ref`` (2, k) of elements ``elem`` (k,)."""
         N, dN = _shape(self.degree, ref[0], ref[1])                       # (nl, k), (2, nl, k)
-        Ng, dNg = p2_shape(ref[0], ref[1])
-        Xe = self._X6[:, :, elem]                                          # (2, 6, k)
+        Ng, dNg = lagrange_shape(self._gdeg, ref[0], ref[1])
+        Xe = self._X6[:, :, elem]                                          # (2, nl geometry, k)
         x = np.sum(Xe * Ng[None], axis=1)
         Di, _ = inv2(map_jacobian(Xe, dNg))                                # ∂ξ_a/∂x_d as (a, d, k)
         dphys = np.sum(Di[:, :, None] * dN[:, None], axis=0)              # (d, nl, k)
@@ -513,11 +752,11 @@ class AxisymSolution:
         tgt = np.vstack([0.5 * x[0], x[1]])
         r = ref.copy()
         for _ in range(8):
-            Ng, dNg = p2_shape(r[0], r[1])
+            Ng, dNg = lagrange_shape(self._gdeg, r[0], r[1])
             Di, _ = inv2(map_jacobian(Xe, dNg))
             r = r + np.sum(Di * (tgt - np.sum(Xe * Ng[None], axis=1))[None], axis=1)
         _, dN = _shape(self.degree, r[0], r[1])
-        _, dNg = p2_shape(r[0], r[1])
+        _, dNg = lagrange_shape(self._gdeg, r[0], r[1])
         Di, _ = inv2(map_jacobian(Xe, dNg))
         drho = np.sum(Di[:, 0][:, None] * dN, axis=0)                     # ∂φ_l/∂ρ (nl, k)
         return np.sum(drho * self.xu[2 * self._edofs[:, elem]], axis=0)
@@ -528,7 +767,7 @@ class AxisymSolution:
             raise ValidationError("points must be finite numbers (got NaN or inf in rho, z)")
         if np.any(P[0] < 0) or np.any(np.hypot(P[0], P[1]) > 1.0 + 1e-9):
             raise ValidationError("points must lie in the meridian half-disc: rho >= 0, rho^2 + z^2 <= 1")
-        return locate(self.mesh, P, curved=self.curved)
+        return locate(self.mesh, P, curved=self.curved, degree=self.degree)
 
     def deformed_mesh(self) -> MeridianMesh:
         """The mesh moved by the answer: every geometry node X (vertices and, for P2, the edge
@@ -536,6 +775,8 @@ class AxisymSolution:
         of the reference mesh (for P2 the element maps are X(ξ) + u_h(X(ξ)) exactly). Not
         checked against the lesion circles (they move)."""
         m = self.mesh
+        if self.degree > 2:
+            raise Unsupported("deformed_mesh is for the P1/P2 geometry (MeridianMesh); P3/P4 carry their own")
         nv = m.p.shape[1]
         u = np.vstack([self.xu[0::2], self.xu[1::2]])                     # (2, nd): dof order of bp
         if self.degree == 2:
@@ -550,7 +791,7 @@ class AxisymSolution:
     def nodal_values_at(self, P):
         """(xu, xp) of this answer's element polynomials at meridian points P (2, nd): the
         nodal vectors of its interpolant on another mesh's dofs (a warm start)."""
-        elem, ref = locate(self.mesh, np.asarray(P, dtype=float), curved=self.curved)
+        elem, ref = locate(self.mesh, np.asarray(P, dtype=float), curved=self.curved, degree=self.degree)
         N, _ = _shape(self.degree, ref[0], ref[1])
         dofs = self._edofs[:, elem]
         xu = np.empty(2 * P.shape[1])
@@ -732,7 +973,7 @@ class AxisymSolution:
         """−Q·N at the outer facets' quadrature points, from the evaluation fields (recovered gradients)."""
         sy = self.system
         P = np.vstack([sy.rho_f.ravel(), sy.z_f.ravel()])
-        elem, ref = locate(self.mesh, P, curved=self.curved)
+        elem, ref = locate(self.mesh, P, curved=self.curved, degree=self.degree)
         e = self._at(elem, ref)
         H = forms.axisym_gradient(e["u_rho"], e["u_z"], e["du_rho"], e["du_z"], np.maximum(e["rho"], 1e-300))
         H[..., 2, 2] = e["hoop"]
@@ -762,23 +1003,31 @@ class AxisymBackend(Backend):
     default_n = 8
     tol_n = 4
     max_level = 5          # P2 level 5 at n = 4: 0.92e6 unknowns (P1: 0.23e6); beyond, --tol fails loudly
-    options = {"solver": "linear solver: 'auto' (default: SuperLU, pyamg-CG above 1.5e6 unknowns per block), "
-                         "'direct' or 'amg'",
-               "curved": "quadratic (isoparametric) geometry; default True for P2 (P1 is always straight)",
+    options = {"solver": "linear solver: 'auto' (default: SuperLU up to 15000 unknowns per block, above that "
+                         "geometric-multigrid CG), 'direct', 'mg' or 'amg' (pyamg smoothed-aggregation CG)",
+               "curved": "quadratic (isoparametric) geometry; default True for P2 (P1 is always straight, P3/P4 "
+                         "always carry their own P_k geometry)",
                "xtol": "finite strain: Newton step tolerance", "ftol": "finite strain: Newton backward-error tolerance",
                "maxiter": "finite strain: Newton iteration cap"}
 
     def __init__(self, degree: int = 2):
-        if degree not in (1, 2):
-            raise ValidationError(f"axisym degree must be 1 or 2, got {degree}")
+        if degree not in (1, 2, 3, 4):
+            raise ValidationError(f"axisym degree must be 1, 2, 3 or 4, got {degree}")
         self.degree = degree
-        self.name = "axisym" if degree == 2 else "axisym-p1"
+        self.name = {1: "axisym-p1", 2: "axisym", 3: "axisym-p3", 4: "axisym-p4"}[degree]
         self.orders = {"L2": degree + 1.0, "H1": float(degree)}
         # the recovered strains converge at about 2.2 (P2) and 1.4–1.6 (P1) in the max norm at the lesion
-        # circle (ratios 2.6–2.8 per halving for P1): Richardson at 2 would never call P1 asymptotic
-        self.certify_order = 2.0 if degree == 2 else 1.5
-        self.refinement = (4, range(0, 5))
-        self.tolerances = [1e-3, 1e-4, 1e-5] if degree == 2 else [1e-2, 3e-3]
+        # circle (ratios 2.6–2.8 per halving for P1): Richardson at 2 would never call P1 asymptotic.
+        # P3, P4 (one lesion a = 0.2, d = 0.3, levels 0–3): every quantity's ratio per halving 10–27
+        # (P3) and 13–33 (P4) once asymptotic, so 3.5 and 4 (module docstring, tests/test_axisym_ho.py)
+        self.certify_order = {1: 1.5, 2: 2.0, 3: 3.5, 4: 4.5}[degree]
+        self.refinement = (4, range(0, 5)) if degree <= 2 else (2, range(0, 4))
+        # level-0 cells per lesion radius at its circle (meshing.coarse_mesh); P3/P4: the error sits at
+        # the lesion (n = 2 and n = 5 give the same errors at a/3), so a finer circle and a coarse ball
+        self.lesion_cells = 3 if degree <= 2 else 4
+        self.tolerances = {1: [1e-2, 3e-3], 2: [1e-3, 1e-4, 1e-5], 3: [1e-4, 1e-5], 4: [1e-5, 1e-6]}[degree]
+        if degree > 2:
+            self.tol_n, self.max_level = 2, 4      # P4 level 4 at n = 2: 1.1e6 unknowns
 
     def _solve_tol(self, scene, tol, times=None, **options):
         """``--tol`` by :func:`edema_verify.certify.certify_steady` on nested levels at
@@ -803,16 +1052,29 @@ class AxisymBackend(Backend):
         for _ in range(6):
             sol = certify_steady(self, scene, target, level, n0=self.tol_n, order=self.richardson_order(),
                                  max_level=self.max_level)
-            prev = done.get((sol.resolution["n"], sol.resolution["level"] - 1))
+            n_, l_ = sol.resolution["n"], sol.resolution["level"]
+            prev, prev2 = done.get((n_, l_ - 1)), done.get((n_, l_ - 2))
             est = sol.error_estimate
             if prev is not None:
                 P = probe(prev)
                 d = relative_differences(steady_quantities(prev, P), steady_quantities(sol, P))
+                r = {}
+                if self.degree > 2 and prev2 is not None:
+                    P2_ = probe(prev2)
+                    d0 = relative_differences(steady_quantities(prev2, P2_), steady_quantities(prev, P2_))
+                    r = {k: d0[k] / d[k] if d[k] > 0 else math.inf for k in AxisymSolution.PERIPHERY}
                 for k in AxisymSolution.PERIPHERY:
-                    est[k] = max(est[k], MAX_FLOOR * d[k])
+                    # P3/P4: a floor only where the last ratio is implausibly fast (> 2^(q+½): a crossing,
+                    # the difference says little about the finer error), there ½ × the last difference
+                    if self.degree <= 2:
+                        est[k] = max(est[k], MAX_FLOOR * d[k])
+                    elif r.get(k, math.inf) > 2.0 ** (self.certify_order + 0.5):
+                        est[k] = max(est[k], MAX_FLOOR_HO * d[k])
             est["relative"] = worst(estimated(est))
             if est["relative"] <= tol:
-                est["method"] += f"; periphery maxima at least {MAX_FLOOR:g} x their last difference"
+                est["method"] += (f"; periphery maxima at least {MAX_FLOOR:g} x their last difference"
+                                  if self.degree <= 2 else f"; periphery maxima at least {MAX_FLOOR_HO:g} x their "
+                                  f"last difference where its ratio exceeds 2^(q+1/2)")
                 est["details"]["target"] = target
                 sol.setup_time = sum(s.setup_time for s in done.values())
                 sol.solve_time = time.perf_counter() - t0 - sol.setup_time
@@ -823,11 +1085,11 @@ class AxisymBackend(Backend):
     def _solve(self, scene, n, level=0, guess=None, solver="auto", curved=None, **newton_opts):
         if scene.regime != "steady":
             raise Unsupported(f"backend {self.name!r} solves steady scenes")
-        curved = (self.degree == 2) if curved is None else bool(curved)
+        curved = (self.degree >= 2) if curved is None else bool(curved)
         if curved and self.degree == 1:
             raise ValidationError("curved geometry is for P2; P1 uses straight elements")
         t0 = time.perf_counter()
-        mesh = mesh_for(scene, n, level)
+        mesh = mesh_for(scene, n, level, self.lesion_cells)
         sysm = MeridianSystem(scene, mesh, self.degree, curved)
         t1 = time.perf_counter()
         if scene.kinematics == "small":

@@ -1,6 +1,6 @@
 """Polynomial-preserving gradient recovery on meridian meshes (per region, parity at the axis).
 
-For a Lagrange P_k field (k = 1, 2) with nodal values v, the recovered gradient G_h v is a
+For a Lagrange P_k field (k = 1 … 4) with nodal values v, the recovered gradient G_h v is a
 continuous P_k field *per region*, built from patch fits (Zhang–Naga PPR):
 
 * for every vertex x_v, the polynomial φ of degree k + 1 that fits the nodal values of a patch
@@ -8,7 +8,8 @@ continuous P_k field *per region*, built from patch fits (Zhang–Naga PPR):
   scaled by h_v): the nodes of one ring of elements around x_v in its region; two rings when
   x_v lies on the outer circle or the axis (one-sided patches) or one ring has fewer than
   ``ncoef + 6`` nodes; one more when a fit is ill-conditioned. G_h v(x_v) = ∇φ(x_v);
-* P2 edge nodes: the mean of the two end vertices' ∇φ at the edge node;
+* P2 edge nodes: the mean of the two end vertices' ∇φ at the edge node (P3, P4: every edge node
+  likewise, interior nodes the mean of the three vertices' ∇φ at the node);
 * a vertex on a lesion circle ψ = |x − c|² − a² = 0 is fitted from both sides (two rings of
   the lesion's and the tissue's elements) with φ = P + χ ψ̃² m: P of degree k + 1, m of degree
   k − 1, χ = 1 inside the lesion, ψ̃ = ψ/(2ah_v). The fields are C¹ across the circle and only
@@ -64,6 +65,7 @@ class PatchRecovery:
 
     def __init__(self, mesh, basis, degree: int):
         self.degree = degree
+        self._ref = np.asarray(basis.elem.doflocs, dtype=float)     # (nloc, 2) reference nodes
         dofs = np.asarray(basis.element_dofs)                       # (nloc, nel)
         X = np.asarray(basis.doflocs, dtype=float)                  # (2, nd)
         nd, nel = X.shape[1], dofs.shape[1]
@@ -183,6 +185,12 @@ class PatchRecovery:
             for l, (a, b) in zip(range(3, 6), _EDGES):
                 targets.append((self.element_nodes[l], dofs[a], 0.5))
                 targets.append((self.element_nodes[l], dofs[b], 0.5))
+        elif dofs.shape[0] > 6:                                     # P3, P4: edge and interior nodes
+            lam = np.stack([1.0 - self._ref[:, 0] - self._ref[:, 1], self._ref[:, 0], self._ref[:, 1]], -1)
+            for l in range(3, dofs.shape[0]):
+                on = np.flatnonzero(lam[l] > 1e-12)                 # the vertices of its edge or of the element
+                for a in on:
+                    targets.append((self.element_nodes[l], dofs[a], 1.0 / on.size))
         node, vert, fac = (np.concatenate([np.broadcast_to(t[i], t[0].shape).ravel() for t in targets])
                            for i in range(3))
         reg = np.tile(region, len(targets))
@@ -190,14 +198,23 @@ class PatchRecovery:
         node, vert, fac, reg = node[first], vert[first], fac[first], reg[first]
         xn = X[:, self.node_dof[node]].T
         loc = self._where[vert, reg]                                # (ntarget, 2)
-        rows, cols, vals = [], [], []
+        rows, cols, vals = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)], [np.zeros(0)]
+        self._lazy = []
+        order = np.argsort(loc[:, 0], kind="stable")                # the targets of each group, in one sort
+        bounds = np.searchsorted(loc[order, 0], np.arange(len(self._groups) + 1))
         for gi, (idx, C, c0, h, jump) in enumerate(self._groups):
-            t = np.flatnonzero(loc[:, 0] == gi)
+            t = order[bounds[gi]:bounds[gi + 1]]
             if t.size == 0:
                 continue
+            t = t[np.argsort(loc[t, 1], kind="stable")]                                 # by patch
             j = loc[t, 1]
             side = np.zeros(t.size) if jump is None else (reg[t] == jump[2]).astype(float)
             g = self._target_gradients(xn[t], c0[j], h[j], jump, side)                  # (nt, 2, nc)
+            if self.degree >= 3:
+                # P3, P4: a matrix entry per (target, patch node) would be up to 1e8 entries; keep the
+                # fits' coefficient maps and the targets' monomial gradients instead (nodal() applies both)
+                self._lazy.append((gi, node[t], j, g * fac[t][:, None, None]))
+                continue
             w = np.einsum("tac,tcn->tan", g, C[j]) * fac[t][:, None, None]             # (nt, 2, n)
             rows.append(np.broadcast_to((2 * node[t])[:, None, None] + np.arange(2)[None, :, None], w.shape).ravel())
             cols.append(np.broadcast_to(idx[j][:, None, :], w.shape).ravel())
@@ -210,6 +227,13 @@ class PatchRecovery:
     def nodal(self, values, parity: int):
         """Recovered (∂ρ, ∂z), shape (2, nrec), of the nodal ``values`` (nd,) of a field of the given
         parity in ρ (+1 even: ∂ρ = 0 on the axis; −1 odd: ∂z = 0 there, set at the axis nodes)."""
-        g = (self._weights @ np.asarray(values, dtype=float)).reshape(self.nrec, 2).T
+        values = np.asarray(values, dtype=float)
+        g = (self._weights @ values).reshape(self.nrec, 2).T
+        for gi, node, j, G in self._lazy:
+            idx, C = self._groups[gi][:2]
+            coef = np.einsum("mcn,mn->mc", C, values[idx])                        # the patches' polynomials
+            v = np.einsum("tac,tc->at", G, coef[j])
+            g[0] += np.bincount(node, v[0], minlength=self.nrec)
+            g[1] += np.bincount(node, v[1], minlength=self.nrec)
         g[0 if parity > 0 else 1, self._on_axis] = 0.0
         return g

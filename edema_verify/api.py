@@ -37,15 +37,18 @@ BUILTIN = {
     "spectral": "edema_verify.backends.spectral:SpectralBackend",
     "axisym": "edema_verify.backends.axisym:AxisymBackend",
     "axisym-p1": "edema_verify.backends.axisym:AxisymBackend",
+    "axisym-p3": "edema_verify.backends.axisym:AxisymBackend",
+    "axisym-p4": "edema_verify.backends.axisym:AxisymBackend",
     "fem3d": "edema_verify.backends.fem3d:Fem3DBackend",
     "fem3d-p1": "edema_verify.backends.fem3d:Fem3DBackend",
 }
 BACKENDS = BUILTIN          # the name the first wave used
 #: constructor arguments of registry entries that share a class
 CONFIG = {"fem": {"degree": 2}, "fem-p1": {"degree": 1}, "axisym": {"degree": 2}, "axisym-p1": {"degree": 1},
-          "fem3d": {"degree": 2}, "fem3d-p1": {"degree": 1}}
+          "axisym-p3": {"degree": 3}, "axisym-p4": {"degree": 4}, "fem3d": {"degree": 2}, "fem3d-p1": {"degree": 1}}
 #: geometry of the built-ins that are not radial (known without importing them)
-GEOMETRY = {"axisym": "axisymmetric", "axisym-p1": "axisymmetric", "fem3d": "3d", "fem3d-p1": "3d"}
+GEOMETRY = {"axisym": "axisymmetric", "axisym-p1": "axisymmetric", "axisym-p3": "axisymmetric",
+            "axisym-p4": "axisymmetric", "fem3d": "3d", "fem3d-p1": "3d"}
 
 _cache: dict = {}
 _lock = threading.Lock()

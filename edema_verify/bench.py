@@ -15,7 +15,8 @@ Studies (``--only NAME,...``; default all of :data:`STUDIES`):
 * ``stress``: the full stiff/extreme grid (300 cases × every backend) on a process pool.
 * ``map``: the damage map, 41 Γ̄ × 41 Lp̄_damaged × 5 R_damage at tol 1e-8.
 * ``lesion``: the axisymmetric backend's time and memory per unknown (one off-centre lesion,
-  small strain: a pressure and an elasticity solve, each with SuperLU; finite strain: Newton),
+  small strain: a pressure and an elasticity solve on directly assembled matrices, SuperLU up to
+  1.5e4 unknowns per block and geometric-multigrid CG above; finite strain: Newton),
   nested levels to about 1e6 unknowns, each level in a fresh worker measured as ``scaling``;
   and the offset map (``map --offset``) of 3 Γ̄ × 2 Lp̄ lesion × 15 d, finite strain, tol 1e-2.
 

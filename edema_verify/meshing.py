@@ -65,8 +65,8 @@ def p2_shape(xi, eta):
 
 
 def map_jacobian(Xe, dN):
-    """∂x_d/∂ξ_a (2, 2, k) of element maps with nodes Xe (2, 6, k) and shape derivatives dN (2, 6, k)."""
-    return np.sum(Xe[:, None] * dN[None], axis=2)
+    """∂x_d/∂ξ_a (2, 2, k) of element maps with nodes Xe (2, nl, k) and shape derivatives dN (2, nl, k)."""
+    return np.einsum("dlk,alk->dak", Xe, dN)
 
 
 def inv2(D):
@@ -210,8 +210,10 @@ class MeridianMesh:
         fc = np.full(f.shape[1], -1, dtype=np.int64)
         mid[:, idx] = mids
         fc[idx] = curve
-        return MeridianMesh(p=new_p, t=new_t, mid=mid, region=new_region, facet_curve=fc, curves=self.curves,
-                            region_names=self.region_names, n=self.n, level=self.level + 1)
+        child = MeridianMesh(p=new_p, t=new_t, mid=mid, region=new_region, facet_curve=fc, curves=self.curves,
+                             region_names=self.region_names, n=self.n, level=self.level + 1)
+        child._cache["parent"] = self          # the nested hierarchy (axisym's multigrid)
+        return child
 
     def straightened(self, curves) -> "MeridianMesh":
         """The same mesh with the edges on ``curves`` straight (chord midpoints): the polygonal
@@ -323,15 +325,15 @@ def _import_gmsh():
     return gmsh
 
 
-def coarse_mesh(lesions, n: int, symmetric: bool = False) -> MeridianMesh:
+def coarse_mesh(lesions, n: int, symmetric: bool = False, lesion_cells: int = 3) -> MeridianMesh:
     """The coarse meridian mesh (gmsh) for spherical lesions on the axis, ``lesions`` =
     ((z_c, a), ...): element size h = 1/n, at most a/3 next to a lesion circle (growing
-    from there at slope ½). ``symmetric`` meshes z ≥ 0 and mirrors it (every lesion
+    from there at slope ½; ``lesion_cells`` sets that a/3). ``symmetric`` meshes z ≥ 0 and mirrors it (every lesion
     centred at the origin), so the mesh is exactly symmetric about z = 0."""
     gmsh = _import_gmsh()
     h = 1.0 / n
     circles = [Circle(0.0, 1.0), Circle(0.0, 0.0)] + [Circle(float(zc), float(a)) for zc, a in lesions]
-    h_les = [min(h, a / 3.0) for _, a in lesions]
+    h_les = [min(h, a / float(lesion_cells)) for _, a in lesions]
 
     def size(dim, tag, x, y, z, lc):
         s = h
@@ -409,25 +411,35 @@ def _mirror(p, t):
 
 
 @functools.lru_cache(maxsize=24)
-def meridian_mesh(lesions: tuple, n: int, level: int = 0, symmetric: bool = False) -> MeridianMesh:
+def meridian_mesh(lesions: tuple, n: int, level: int = 0, symmetric: bool = False, lesion_cells: int = 3) -> MeridianMesh:
     """The checked mesh (n, level) for ``lesions`` = ((z_c, a), ...), cached (levels are built from
-    the cached previous level, so they are nested)."""
-    m = coarse_mesh(lesions, n, symmetric) if level == 0 else meridian_mesh(lesions, n, level - 1, symmetric).refined()
+    the cached previous level, so they are nested); ``lesion_cells``: :func:`coarse_mesh`."""
+    m = (coarse_mesh(lesions, n, symmetric, lesion_cells) if level == 0
+         else meridian_mesh(lesions, n, level - 1, symmetric, lesion_cells).refined())
     m.check(curved=True)
     return m
 
 
 # ---- point location ---------------------------------------------------------------
-def locate(mesh: MeridianMesh, P, curved: bool = True, candidates: int = 8):
+def locate(mesh: MeridianMesh, P, curved: bool = True, candidates: int = 8, degree: int = 2):
     """Element and reference coordinates (ξ, η) of meridian points P (2, k). Each point is tried
     in the ``candidates`` elements with the nearest centroids: with the straight triangle's
     barycentric coordinates (exact for affine elements); points left over, or found in a
     curved element, by Newton on the quadratic map of every candidate, keeping the one that
-    contains the point (for a point just outside the discrete domain, the nearest).
+    contains the point (for a point just outside the discrete domain, the nearest). ``degree``
+    3 or 4: the P_k geometry of :func:`high_order_geometry` instead.
     Returns (elem (k,), ref (2, k))."""
     from scipy.spatial import cKDTree
     P = np.asarray(P, dtype=float)
-    key = ("tree", curved)
+    gk = degree if degree > 2 else 2
+    key = ("tree", curved) if gk == 2 else ("tree-ho", gk)
+    if gk > 2 and key not in mesh._cache:
+        Xg = high_order_geometry(mesh, gk)[1]
+        lam = np.stack([1.0 - _lagrange_element(gk).doflocs[:, 0] - _lagrange_element(gk).doflocs[:, 1],
+                        _lagrange_element(gk).doflocs[:, 0], _lagrange_element(gk).doflocs[:, 1]])   # (3, nloc)
+        straight = np.einsum("dve,vl->dle", Xg[:, :3], lam)
+        affine = np.all(np.abs(Xg - straight) <= 1e-14, axis=(0, 1))
+        mesh._cache[key] = (cKDTree(Xg[:, :3].mean(axis=1).T), Xg, affine)
     if key not in mesh._cache:
         X6 = mesh.nodes()
         straight = 0.5 * (X6[:, [0, 1, 0]] + X6[:, [1, 2, 2]])
@@ -459,7 +471,7 @@ def locate(mesh: MeridianMesh, P, curved: bool = True, candidates: int = 8):
         tgt = np.repeat(P[:, todo], k, axis=1)
         r = _barycentric(Xe[:, :3], tgt)
         for _ in range(10):
-            N, dN = p2_shape(r[0], r[1])
+            N, dN = lagrange_shape(gk, r[0], r[1])
             x = np.sum(Xe * N[None], axis=1)
             Di, _ = inv2(map_jacobian(Xe, dN))
             step = np.sum(Di * (tgt - x)[None], axis=1)
@@ -479,3 +491,209 @@ def _barycentric(V, P):
     d = P - V[:, 0]
     det = a[0] * b[1] - a[1] * b[0]
     return np.vstack([(d[0] * b[1] - d[1] * b[0]) / det, (a[0] * d[1] - a[1] * d[0]) / det])
+
+
+# ---- higher-order (P3, P4) isoparametric geometry --------------------------------------------
+def _lagrange_element(k):
+    from skfem import ElementTriP1, ElementTriP2, ElementTriP3, ElementTriP4
+    return {1: ElementTriP1, 2: ElementTriP2, 3: ElementTriP3, 4: ElementTriP4}[k]()
+
+
+def lagrange_shape(k, xi, eta):
+    """P_k Lagrange shape functions (nloc, ...) in scikit-fem's order and their reference
+    derivatives (2, nloc, ...), at reference points (ξ, η) (any equal shapes)."""
+    if k == 2:
+        return p2_shape(xi, eta)
+    xi, eta = np.broadcast_arrays(np.asarray(xi, dtype=float), np.asarray(eta, dtype=float))
+    powers, Vinv = _lagrange_coefficients(k)
+    x, y = xi.ravel(), eta.ravel()
+    px = np.stack([x ** a for a in range(k + 1)])                           # (k + 1, m)
+    py = np.stack([y ** a for a in range(k + 1)])
+    dpx = np.stack([a * x ** (a - 1) if a else 0 * x for a in range(k + 1)])
+    dpy = np.stack([a * y ** (a - 1) if a else 0 * y for a in range(k + 1)])
+    a, b = powers[:, 0], powers[:, 1]
+    M, Mx, My = px[a] * py[b], dpx[a] * py[b], px[a] * dpy[b]              # monomials (nloc, m)
+    N = Vinv.T @ M
+    d = np.stack([Vinv.T @ Mx, Vinv.T @ My])
+    return N.reshape((-1,) + xi.shape), d.reshape((2, -1) + xi.shape)
+
+
+@functools.lru_cache(maxsize=None)
+def _lagrange_coefficients(k):
+    """Monomial powers (nloc, 2) of degree ≤ k and the inverse Vandermonde at scikit-fem's P_k nodes:
+    the Lagrange shape functions are Vinvᵀ · monomials (checked against scikit-fem's in tests)."""
+    powers = np.array([(a, n - a) for n in range(k + 1) for a in range(n, -1, -1)])
+    nodes = np.asarray(_lagrange_element(k).doflocs, dtype=float)
+    V = nodes[:, 0:1] ** powers[None, :, 0] * nodes[:, 1:2] ** powers[None, :, 1]      # V[l, c]
+    return powers, np.linalg.inv(V)
+
+
+def _line_lagrange(k):
+    """The P_k Lagrange element of a facet in scikit-fem's facet-dof order (vertices 0, 1, then the
+    nodes j/k, j = 1 … k − 1, from the lower to the higher vertex): the boundary element of the
+    isoparametric P_k maps (scikit-fem has none above P2)."""
+    from skfem.element.element_h1 import ElementH1
+    from skfem.refdom import RefLine
+    nodes = np.array([0.0, 1.0] + [j / k for j in range(1, k)])
+
+    class ElementLineLagrange(ElementH1):
+        nodal_dofs = 1
+        interior_dofs = k - 1
+        maxdeg = k
+        dofnames = ["u"] * k
+        doflocs = nodes[:, None]
+        refdom = RefLine
+
+        def lbasis(self, X, i):
+            x = X[0]
+            phi, dphi = np.ones_like(x), np.zeros_like(x)
+            for j, xj in enumerate(nodes):
+                if j == i:
+                    continue
+                f = (x - xj) / (nodes[i] - xj)
+                dphi = dphi * f + phi / (nodes[i] - xj)
+                phi = phi * f
+            return phi, np.array([dphi])
+
+    return ElementLineLagrange
+
+
+def _ancestry(mesh):
+    """For every element of a nested level: its level-0 ancestor and the ancestor's reference
+    coordinates of its three vertices (in its own sorted order), (anc (nel,), R (3, 2, nel)), and the
+    level-0 mesh. Follows the refinement parents (children c·nel + e of parent e, see refined())."""
+    chain = [mesh]
+    while chain[-1].level > 0:
+        par = chain[-1]._cache.get("parent")
+        if par is None:
+            raise Unsupported("higher-order geometry needs a nested mesh (meridian_mesh levels)")
+        chain.append(par)
+    base = chain[-1]
+    anc = np.arange(base.nel)
+    R = np.broadcast_to(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])[:, :, None], (3, 2, base.nel)).copy()
+    children = [(0, 3, 5), (3, 1, 4), (5, 4, 2), (3, 4, 5)]
+    for par, child in zip(chain[::-1][:-1], chain[::-1][1:]):
+        nv, nel = par.p.shape[1], par.nel
+        locg = np.vstack([par.t, nv + par.t2f])                           # (6, nel) global ids
+        R6 = np.concatenate([R, 0.5 * (R[[0, 1, 0]] + R[[1, 2, 2]])], axis=0)   # (6, 2, nel)
+        Rn, An = [], []
+        for c, ch in enumerate(children):
+            ids = locg[list(ch)]
+            perm = np.argsort(ids, axis=0, kind="stable")
+            if not np.array_equal(np.take_along_axis(ids, perm, 0), child.t[:, c * nel:(c + 1) * nel]):
+                raise MeshError("refinement order changed: the children are not c·nel + e")
+            Rn.append(np.take_along_axis(R6[list(ch)], perm[:, None, :], 0))
+            An.append(anc)
+        R, anc = np.concatenate(Rn, axis=2), np.concatenate(An)
+    return anc, R, base
+
+
+def _blended_map(base, anc, xi, eta):
+    """The exact curved map of the level-0 elements ``anc`` at their reference points (ξ, η) (k,):
+    the affine map plus, for each edge (a, b) on a circle, λ_a λ_b ψ((1 + λ_b − λ_a)/2), where
+    ψ(s) = φ(s)/(s(1 − s)) and φ(s) is the arc's offset from its chord at the angle parameter s.
+    On the curved edge it is the arc, on the other two edges it vanishes (so it conforms with
+    straight neighbours), and it is smooth (a polynomial blend, no vertex singularity)."""
+    V = base.p[:, base.t[:, anc]]                                         # (2, 3, k)
+    lam = np.stack([1.0 - xi - eta, xi, eta])                             # (3, k)
+    x = np.einsum("dvk,vk->dk", V, lam)
+    fc = base.facet_curve[base.t2f[:, anc]]                               # (3 edges, k)
+    for slot, (a, b) in enumerate(((0, 1), (1, 2), (0, 2))):
+        for c in np.unique(fc[slot]):
+            if c < 0 or base.curves[c].r == 0.0:
+                continue
+            sel = np.flatnonzero(fc[slot] == c)
+            la, lb = lam[a, sel], lam[b, sel]
+            w = la * lb
+            on = w > 0.0
+            if not np.any(on):
+                continue
+            sel, la, lb, w = sel[on], la[on], lb[on], w[on]
+            circ = base.curves[c]
+            A, B = V[:, a, sel], V[:, b, sel]
+            ta, tb = np.arctan2(A[0], A[1] - circ.zc), np.arctan2(B[0], B[1] - circ.zc)
+            s = 0.5 * (1.0 + lb - la)
+            th = ta + s * (tb - ta)
+            arc = np.stack([circ.r * np.sin(th), circ.zc + circ.r * np.cos(th)])
+            phi = arc - (1.0 - s) * A - s * B
+            x[:, sel] += w * phi / (s * (1.0 - s))
+    return x
+
+
+def high_order_geometry(mesh, k):
+    """The P_k (k = 3, 4) isoparametric geometry of a nested meridian mesh: node positions
+    ``doflocs`` (2, nd) in scikit-fem's dof order for ElementTriPk (vertices first) and the
+    element nodes (2, nloc, nel). Every level's element is the image of a reference sub-triangle
+    under its level-0 ancestor's exact curved map (:func:`_blended_map`), interpolated at the P_k
+    nodes, so nodes on the circles lie on them exactly (snapped to rounding), the levels stay
+    nested away from the curves and the geometry error is O(h^{k+1}). The P2 geometry of
+    :meth:`MeridianMesh.nodes` (the quadratic parents' maps) is not used. Checked: every curve node
+    on its curve, the map's Jacobian of one sign with min/max ≥ 0.05 per element. Cached."""
+    key = ("ho", k)
+    if key in mesh._cache:
+        return mesh._cache[key]
+    from skfem import MeshTri1
+    from skfem.assembly import Dofs
+    E = _lagrange_element(k)
+    anc, R, base = _ancestry(mesh)
+    ref = E.doflocs                                                       # (nloc, 2)
+    nl, nel = ref.shape[0], mesh.nel
+    A = R[0][:, None, :] + ref[:, 0][None, :, None] * (R[1] - R[0])[:, None, :] \
+        + ref[:, 1][None, :, None] * (R[2] - R[0])[:, None, :]           # (2, nloc, nel) ancestor ref coords
+    X = _blended_map(base, np.tile(anc, nl), A[0].ravel(), A[1].ravel()).reshape(2, nl, nel)
+    dofs = Dofs(MeshTri1(mesh.p, mesh.t), E).element_dofs                 # (nloc, nel)
+    nd = int(dofs.max()) + 1
+    doflocs = np.zeros((2, nd))
+    doflocs[:, dofs.ravel()] = X.reshape(2, -1)
+    if not np.array_equal(dofs[:3], mesh.t):
+        raise MeshError("P_k vertex dofs are not the vertices")
+    # snap the curve nodes (rounding) and check them
+    facet_dofs = Dofs(MeshTri1(mesh.p, mesh.t), E).facet_dofs               # (k − 1, nf)
+    f = mesh.facets
+    off = 0.0
+    for c in np.unique(mesh.facet_curve[mesh.facet_curve >= 0]):
+        sel = mesh.facet_curve == c
+        ids = np.unique(np.concatenate([f[:, sel].ravel(), facet_dofs[:, sel].ravel()]))
+        off = max(off, float(np.max(mesh.curves[c].distance(doflocs[:, ids]))))
+        doflocs[:, ids] = mesh.curves[c].snap(doflocs[:, ids])
+    if off > 1e-12:
+        raise MeshError(f"P{k} curve nodes off their curve by {off:.2e}")
+    Xe = doflocs[:, dofs]
+    pts = np.array([[0, 1, 0, .5, .5, 0, 1 / 3, .1, .8, .1], [0, 0, 1, 0, .5, .5, 1 / 3, .1, .1, .8]])
+    _, dN = lagrange_shape(k, pts[0], pts[1])                             # (2, nloc, q)
+    D = np.einsum("ale,blq->eqab", Xe, dN)
+    J = D[..., 0, 0] * D[..., 1, 1] - D[..., 0, 1] * D[..., 1, 0]
+    sgn = np.sign(J[:, 6:7])
+    ratio = np.min(J * sgn, axis=1) / np.max(J * sgn, axis=1)
+    if np.any(ratio < 0.05):
+        raise MeshError(f"P{k} geometry: inverted or degenerate elements (worst Jacobian ratio {ratio.min():.3g})")
+    mesh._cache[key] = (doflocs, Xe)
+    return mesh._cache[key]
+
+
+def skfem_high_order(mesh, k):
+    """scikit-fem's isoparametric P_k mesh (k = 3, 4) of :func:`high_order_geometry`, with the
+    boundaries "outer", "axis" and a subdomain per region."""
+    key = ("skfem-ho", k)
+    if key not in mesh._cache:
+        from dataclasses import dataclass
+        from typing import Type
+        from skfem import MeshTri2
+        from skfem.element import Element
+        doflocs, _ = high_order_geometry(mesh, k)
+        line = _line_lagrange(k)
+        elem_type = type(_lagrange_element(k))
+
+        @dataclass(repr=False)
+        class MeshTriK(MeshTri2):
+            elem: Type[Element] = elem_type
+
+            @property
+            def bndelem(self):
+                return line()
+
+        m = MeshTriK(doflocs, mesh.t.astype(np.int32), sort_t=False)
+        m = m.with_boundaries({"outer": mesh.facets_on(OUTER), "axis": mesh.facets_on(AXIS)})
+        m = m.with_subdomains({nm: np.flatnonzero(mesh.region == i) for i, nm in enumerate(mesh.region_names)})
+        mesh._cache[key] = m
+    return mesh._cache[key]

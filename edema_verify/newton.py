@@ -39,10 +39,12 @@ class NewtonResult:
 
 
 def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
-           lam_min=1.0 / 1024, F0=None) -> NewtonResult:
+           lam_min=1.0 / 1024, F0=None, permc_spec=None) -> NewtonResult:
     """Solve F(x) = 0 from x0. ``jac(x)`` returns a sparse matrix; ``admissible(x)``
     (optional) rejects states such as J ≤ 0; ``F0`` is F at the zero state (the
-    load scale of the backward error; defaults to F(0))."""
+    load scale of the backward error; defaults to F(0)); ``permc_spec``: SuperLU's column
+    ordering of a sparse Jacobian (default COLAMD; "MMD_AT_PLUS_A" for a structurally
+    symmetric one, e.g. 2-D Galerkin: a third of the fill)."""
     x = np.array(x0, dtype=float)
     if F0 is None:
         F0 = F(np.zeros_like(x))
@@ -74,7 +76,7 @@ def newton(F, jac, x0, *, admissible=None, xtol=1e-10, ftol=1e-11, maxiter=50,
             # test: the Jacobian there would change the step by O(|dx|²), far below xtol
             return NewtonResult(x + dbar, it - 1, history[-1][0], history[-1][1], history, lu)
         A = jac(x)
-        lu = _factor(A, it)
+        lu = _factor(A, it, permc_spec)
         norm_A = A.norm_inf() if isinstance(A, Banded) else float(np.max(abs(A).sum(axis=1)))
         dx = -lu.solve(Fx)
         ndx = float(np.abs(dx).max())
@@ -179,14 +181,14 @@ def verified_linear_step(R, R0, A, x, I, ftol, what):
     return berr
 
 
-def _factor(A, it):
+def _factor(A, it, permc_spec=None):
     """LU factors: sparse SuperLU, LAPACK for a dense ndarray (spectral) or a :class:`Banded` matrix (fd)."""
     try:
         if isinstance(A, np.ndarray):
             return _Dense(A)
         if isinstance(A, Banded):
             return _BandedLU(A)
-        return spla.splu(sp.csc_matrix(A))
+        return spla.splu(sp.csc_matrix(A), permc_spec=permc_spec or "COLAMD")
     except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
         raise ConvergenceError(f"Newton: singular Jacobian at iteration {it} ({exc})") from None
 

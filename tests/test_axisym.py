@@ -172,6 +172,41 @@ def test_assembled_jacobian_is_the_residual_derivative(kin):
         assert np.all(np.log2(np.array(errs[:-1]) / np.array(errs[1:])) > 1.9), errs
 
 
+@pytest.mark.parametrize("which", ["off-centre", "axisym-robin", "axisym-dirichlet"])
+def test_direct_small_strain_systems_are_the_forms_jacobian(which):
+    """MeridianSystem.small_operators (element matrices from Gram blocks, assembled once) equal the
+    pointwise-tangent Jacobian blocks of the forms and reproduce their residual, forcing (q, b, p_outer,
+    u_outer) and Robin / Dirichlet pressure included."""
+    if which == "off-centre":
+        sc = scene(a=0.25, d=0.3, gamma=2.0)
+    else:
+        from edema_verify.manufactured import axisym as mx
+        sc = mx.case(which).scene
+    sy = axisym.MeridianSystem(sc, axisym.mesh_for(sc, 3, 1), 2, True)
+    o = sy.small_operators()
+    rng = np.random.default_rng(3)
+    xu, xp = rng.normal(size=2 * sy.nd), rng.normal(size=sy.nd)
+    K = sy.jacobian(xu, xp, blocks=("uu", "up", "pp"))
+    for a, b in (("uu", "Kuu"), ("up", "Kup"), ("pp", "Kpp")):
+        assert abs(K[a] - o[b]).max() <= 1e-13 * abs(K[a]).max(), a
+    for R, S in zip(sy.residual(xu, xp), sy.small_residual(xu, xp)):
+        assert np.max(np.abs(R - S)) <= 1e-13 * np.max(np.abs(R))
+
+
+@pytest.mark.parametrize("degree, G", [(2, 1.0), (2, math.inf), (1, 1.0)])
+def test_multigrid_cg_agrees_with_superlu(degree, G):
+    """The geometric-multigrid CG (P_k → P1 → nested coarser levels) gives SuperLU's answer to the
+    solver tolerance, in a bounded number of iterations, both blocks verified."""
+    sc = scene(a=0.25, d=0.35, gamma=G)
+    sy = axisym.MeridianSystem(sc, axisym.mesh_for(sc, 4, 2), degree, degree == 2)
+    assert len(sy.prolongations(sy.Ip, 1)) == 2 + (degree > 1)
+    a = sy.solve_small("mg")
+    b = sy.solve_small("direct")
+    assert a[2]["solver_p"] == a[2]["solver_u"] == "mg-cg" and b[2]["solver_u"] == "superlu"
+    for x, y in zip(a[:2], b[:2]):
+        assert np.max(np.abs(x - y)) <= 1e-10 * np.max(np.abs(y))
+
+
 # ---- agreement with the radial suite at d = 0 ----------------------------------------------
 RADIAL = {"max_compressive_stress_r": "compressive_stress_r", "max_compressive_stress_t": "compressive_stress_t",
           "max_stretch_r": "stretch_r", "max_stretch_t": "stretch_t"}

@@ -191,6 +191,9 @@ def _factor(A, it, permc_spec=None):
         return spla.splu(sp.csc_matrix(A), permc_spec=permc_spec or "COLAMD")
     except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
         raise ConvergenceError(f"Newton: singular Jacobian at iteration {it} ({exc})") from None
+    except MemoryError:
+        raise ConvergenceError(f"Newton: the LU factors of the {A.shape[0]}-unknown Jacobian do not fit in memory "
+                               f"(iteration {it}); a coarser resolution or a looser tol") from None
 
 
 class ColouredJacobian:

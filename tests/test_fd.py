@@ -90,3 +90,18 @@ def test_large_load_uses_continuation_and_stays_admissible():
     assert sol.diagnostics["continuation"] and sol.diagnostics["continuation"][-1] == 1.0
     J = sol.fields(sol.R)["J"]
     assert np.all(J > 0)
+
+
+def test_an_lu_that_runs_out_of_memory_is_a_convergence_error(monkeypatch):
+    """SuperLU's MemoryError (fill beyond memory: a fine finite-strain axisym level) is a loud
+    ConvergenceError naming the size, not a traceback from inside the solver."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    from edema_verify import newton
+    from edema_verify.errors import ConvergenceError
+
+    def full(*a, **k):
+        raise MemoryError
+    monkeypatch.setattr(spla, "splu", full)
+    with pytest.raises(ConvergenceError, match="LU factors of the 3-unknown Jacobian do not fit in memory"):
+        newton.newton(lambda x: x - 1.0, lambda x: sp.identity(3, format="csc"), np.zeros(3))

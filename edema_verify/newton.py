@@ -24,8 +24,12 @@ import scipy.sparse.linalg as spla
 
 from .errors import ConvergenceError
 
-__all__ = ["verified_linear_step", "newton", "NewtonResult", "ConvergenceError", "complex_step_jacobian", "ColouredJacobian", "continuation",
+__all__ = ["verified_linear_step", "newton", "OutOfMemory", "NewtonResult", "ConvergenceError", "complex_step_jacobian", "ColouredJacobian", "continuation",
            "solve_nonlinear", "Banded"]
+
+
+class OutOfMemory(ConvergenceError):
+    """A linear solve that does not fit in memory: no retry (warm start, continuation) can help."""
 
 
 @dataclass
@@ -192,7 +196,7 @@ def _factor(A, it, permc_spec=None):
     except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
         raise ConvergenceError(f"Newton: singular Jacobian at iteration {it} ({exc})") from None
     except MemoryError:
-        raise ConvergenceError(f"Newton: the LU factors of the {A.shape[0]}-unknown Jacobian do not fit in memory "
+        raise OutOfMemory(f"Newton: the LU factors of the {A.shape[0]}-unknown Jacobian do not fit in memory "
                                f"(iteration {it}); a coarser resolution or a looser tol") from None
 
 
@@ -248,6 +252,8 @@ def continuation(solve_at, x_start, *, first=0.5, min_step=1.0 / 512, max_steps=
         guess = x * (t / theta) if theta > 0 else x * t
         try:
             res = solve_at(t, guess)
+        except OutOfMemory:
+            raise
         except ConvergenceError as exc:
             step *= 0.5
             if step < min_step:
@@ -279,6 +285,8 @@ def solve_nonlinear(scene, make_system, guess_for, warm=None, **newton_opts):
             res = newton(sysm.residual, sysm.jacobian, warm, admissible=sysm.admissible, F0=F0, **newton_opts)
             info["warm_start"] = True
             return sysm, res, info
+        except OutOfMemory:
+            raise
         except ConvergenceError:
             pass
     if scene.kinematics == "small":
@@ -287,11 +295,15 @@ def solve_nonlinear(scene, make_system, guess_for, warm=None, **newton_opts):
     lin = make_system(scene.replace(kinematics="small"))
     try:
         x_lin = newton(lin.residual, lin.jacobian, x0, F0=F0, **newton_opts).x
+    except OutOfMemory:
+        raise
     except ConvergenceError:
         x_lin = x0
     try:
         res = newton(sysm.residual, sysm.jacobian, x_lin, admissible=sysm.admissible, F0=F0, **newton_opts)
         return sysm, res, info
+    except OutOfMemory:
+        raise
     except ConvergenceError as first:
         def at(theta, guess):
             st = sysm if theta == 1.0 else make_system(scene.loaded(theta))

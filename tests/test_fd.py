@@ -105,3 +105,14 @@ def test_an_lu_that_runs_out_of_memory_is_a_convergence_error(monkeypatch):
     monkeypatch.setattr(spla, "splu", full)
     with pytest.raises(ConvergenceError, match="LU factors of the 3-unknown Jacobian do not fit in memory"):
         newton.newton(lambda x: x - 1.0, lambda x: sp.identity(3, format="csc"), np.zeros(3))
+    calls = []                              # and no retry: no warm start, twin or continuation repeats it
+    monkeypatch.setattr(spla, "splu", lambda *a, **k: calls.append(1) or full())
+
+    class System:
+        N = 3
+        residual = staticmethod(lambda x: x - 1.0)
+        jacobian = staticmethod(lambda x: sp.identity(3, format="csc"))
+        admissible = staticmethod(lambda x: True)
+    with pytest.raises(newton.OutOfMemory):
+        newton.solve_nonlinear(named_scene("fig3"), lambda sc: System(), lambda st: np.zeros(3), warm=np.ones(3))
+    assert len(calls) == 1

@@ -124,7 +124,7 @@ class MeridianMesh:
         from skfem import MeshTri1
         t = np.sort(np.asarray(t, dtype=np.int64), axis=0)
         p = np.array(p, dtype=float)
-        m1 = MeshTri1(p, t)
+        m1 = MeshTri1(np.ascontiguousarray(p), np.ascontiguousarray(t))
         f = m1.facets
         if facet_curve is None:
             facet_curve = np.full(f.shape[1], -1, dtype=np.int64)
@@ -153,7 +153,7 @@ class MeridianMesh:
     @functools.cached_property
     def _m1(self):
         from skfem import MeshTri1
-        return MeshTri1(self.p, self.t)
+        return MeshTri1(np.ascontiguousarray(self.p), np.ascontiguousarray(self.t))
 
     @property
     def facets(self):
@@ -201,7 +201,7 @@ class MeridianMesh:
             mids[:, sel] = _curve_midpoint(self.curves[c], new_p[:, ends[0, sel]], new_p[:, ends[1, sel]])
         from skfem import MeshTri1
         new_t = np.sort(new_t, axis=0)
-        f = MeshTri1(new_p, new_t).facets
+        f = MeshTri1(np.ascontiguousarray(new_p), np.ascontiguousarray(new_t)).facets
         key = lambda e: (np.minimum(e[0], e[1]).astype(np.int64) * (new_p.shape[1] + 1)
                          + np.maximum(e[0], e[1]).astype(np.int64))      # int64: no overflow
         order = np.argsort(key(f))
@@ -232,8 +232,8 @@ class MeridianMesh:
         key = ("skfem", curved)
         if key not in self._cache:
             from skfem import MeshTri1, MeshTri2
-            m = (MeshTri2(np.hstack([self.p, self.mid]), self.t, sort_t=False) if curved
-                 else MeshTri1(self.p, self.t, sort_t=False))
+            m = (MeshTri2(np.hstack([self.p, self.mid]), np.ascontiguousarray(self.t), sort_t=False) if curved
+                 else MeshTri1(np.ascontiguousarray(self.p), np.ascontiguousarray(self.t), sort_t=False))
             m = m.with_boundaries({"outer": self.facets_on(OUTER), "axis": self.facets_on(AXIS)})
             m = m.with_subdomains({nm: np.flatnonzero(self.region == i) for i, nm in enumerate(self.region_names)})
             self._cache[key] = m
@@ -641,14 +641,14 @@ def high_order_geometry(mesh, k):
     A = R[0][:, None, :] + ref[:, 0][None, :, None] * (R[1] - R[0])[:, None, :] \
         + ref[:, 1][None, :, None] * (R[2] - R[0])[:, None, :]           # (2, nloc, nel) ancestor ref coords
     X = _blended_map(base, np.tile(anc, nl), A[0].ravel(), A[1].ravel()).reshape(2, nl, nel)
-    dofs = Dofs(MeshTri1(mesh.p, mesh.t), E).element_dofs                 # (nloc, nel)
+    dofs = Dofs(MeshTri1(np.ascontiguousarray(mesh.p), np.ascontiguousarray(mesh.t)), E).element_dofs                 # (nloc, nel)
     nd = int(dofs.max()) + 1
     doflocs = np.zeros((2, nd))
     doflocs[:, dofs.ravel()] = X.reshape(2, -1)
     if not np.array_equal(dofs[:3], mesh.t):
         raise MeshError("P_k vertex dofs are not the vertices")
     # snap the curve nodes (rounding) and check them
-    facet_dofs = Dofs(MeshTri1(mesh.p, mesh.t), E).facet_dofs               # (k − 1, nf)
+    facet_dofs = Dofs(MeshTri1(np.ascontiguousarray(mesh.p), np.ascontiguousarray(mesh.t)), E).facet_dofs               # (k − 1, nf)
     f = mesh.facets
     off = 0.0
     for c in np.unique(mesh.facet_curve[mesh.facet_curve >= 0]):
@@ -692,7 +692,7 @@ def skfem_high_order(mesh, k):
             def bndelem(self):
                 return line()
 
-        m = MeshTriK(doflocs, mesh.t.astype(np.int32), sort_t=False)
+        m = MeshTriK(np.ascontiguousarray(doflocs), np.ascontiguousarray(mesh.t, dtype=np.int32), sort_t=False)
         m = m.with_boundaries({"outer": mesh.facets_on(OUTER), "axis": mesh.facets_on(AXIS)})
         m = m.with_subdomains({nm: np.flatnonzero(mesh.region == i) for i, nm in enumerate(mesh.region_names)})
         mesh._cache[key] = m

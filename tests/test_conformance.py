@@ -31,7 +31,10 @@ def outsider_site(tmp_path_factory):
     sys.path.remove(site)
 
 
+@pytest.mark.slow
 def test_outsider_plug_in_passes_the_kit(outsider_site, capsys):
+    """The whole quick kit on the outsider (about 20 s; slow: the default run grades it through the
+    pytest plugin, test_pytest_plugin_runs_the_suites_on_the_outsider)."""
     from edema_verify.api import backend_names, get_backend
     from edema_verify.conformance import check_backend
     assert "outsider" in backend_names()

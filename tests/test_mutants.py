@@ -7,6 +7,7 @@ integrals, exact power laws), and its docstring names the mutants it kills (mutm
 λ + 2μ = 1 and other coincidences under which a wrong operator gives the right number.
 """
 import math
+import types
 
 import numpy as np
 import pytest
@@ -587,3 +588,934 @@ def test_certified_steady_answer_on_a_doubling_triple(backend, tol):
     assert [x["level"] for x in h] == list(range(2, level + 1)) and all(x["kind"] == "triple" for x in h)
     assert h[-1]["asymptotic"] and h[-1]["estimate"] == est["relative"]
     assert all(not x["asymptotic"] or x["estimate"] > tol for x in h[:-1])
+
+
+# ----------------------------------------------------- certify on synthetic nested grids
+
+class _Steady:
+    """``solve_level`` for certify_steady on a synthetic nested-grid method: the answer on
+    N = n·2^level cells is fig 3's closed form (small strain, Γ̄ = 1) with u, u′ multiplied by
+    1 + eu(N) and p, p′ by 1 + ep(N), so every difference and every true error is known in closed
+    form and each branch of the refinement can be steered. Records (n, level, guess) per call."""
+
+    def __init__(self, eu, ep=None):
+        from edema_verify.exact import ExactSmallStrain
+        from edema_verify.scene import named_scene
+        self.scene = named_scene("fig3", kinematics="small", gamma=1.0)
+        self.exact = ExactSmallStrain(self.scene, np.float64)
+        self.eu, self.ep = eu, (ep or eu)
+        self.calls, self.answers = [], []
+
+    def __call__(self, n, level, guess):
+        from edema_verify.solution import Solution
+        N = n * 2 ** level
+        fu, fp = 1.0 + self.eu(N), 1.0 + self.ep(N)
+
+        def interp(R):
+            e = self.exact.eval(R)
+            return {"u": e["u"] * fu, "du": e["du"] * fu, "p": e["p"] * fp, "dp": e["dp"] * fp}
+        R = np.linspace(0.0, 1.0, 9)
+        g = interp(R)
+        sol = Solution(scene=self.scene, backend="synthetic", R=R, u=g["u"], p=g["p"], interpolant=interp,
+                       resolution={"n": n, "level": level}, setup_time=2.0 ** -(8 + len(self.calls)))
+        self.calls.append((n, level, guess))
+        self.answers.append(sol)
+        return sol
+
+    def certify(self, tol, n0=10, extrapolate=False, max_level=12):
+        from edema_verify.certify import certify_steady
+
+        class Backend:
+            name = "synthetic"
+        return certify_steady(Backend(), self.scene, tol, self, n0=n0, order=2.0, extrapolate=extrapolate,
+                              max_level=max_level)
+
+    def grids(self):
+        return [n * 2 ** level for n, level, _ in self.calls]
+
+
+def test_certify_steady_never_solves_beyond_the_cell_cap_and_warm_starts_each_level():
+    """Kills certify.x_certify_steady__mutmut_20, _21, _22 (the cap n·2^level > max_cells
+    miscomputed: a grid beyond the cap solved, or the cap hit a level early), _33 (the error
+    message's cell count n·2·level) and _38, _121 (the coarser level's answer no longer passed as
+    the warm start; the module docstring's nested grids are warm-started, which the finite-strain
+    backends need for their continuation). A first-order sequence (ρ = √2 < 2^1.5) never becomes
+    asymptotic: with n₀ = 10 and max_level = 3 the levels 0–3 (10…80 cells) are solved, each from
+    the previous answer, and the next grid (160 cells) is refused with the ConvergenceError."""
+    from edema_verify.errors import ConvergenceError
+    g = _Steady(lambda N: 0.3 * N ** -0.5)
+    with pytest.raises(ConvergenceError, match=r"needs about 160 cells, beyond the 80 allowed"):
+        g.certify(1e-6, max_level=3)
+    assert [(n, lv) for n, lv, _ in g.calls] == [(10, 0), (10, 1), (10, 2), (10, 3)]
+    assert g.calls[0][2] is None
+    assert all(c[2] is a for c, a in zip(g.calls[1:], g.answers))
+
+
+def test_certify_steady_jumps_to_the_predicted_pair_from_the_finest_answer():
+    """Kills certify.x_certify_steady__mutmut_107, _226 (the triple's recorded ratio lost or
+    renamed), _313 (the finest grid of the triple taken as n·3^(level−1): a pair 2.25× too fine)
+    and _348 (the pair warm-started from the middle answer of the triple). For an exact order-2
+    sequence (e = 0.5 N⁻²) at tol 1e-7 the first triple (10, 20, 40) is asymptotic with ratio 4 but
+    not accurate; the pair ends at n* = 40·(2 est/tol)^(1/2) (est ∝ n⁻², aimed at tol/2), its base
+    ⌈n*/2⌉, started from the 40-cell answer; the pair then certifies, as the true error confirms."""
+    g = _Steady(lambda N: 0.5 * N ** -2.0)
+    tol = 1e-7
+    sol = g.certify(tol)
+    est = sol.error_estimate
+    h = est["details"]["history"]
+    assert [x["kind"] for x in h] == ["triple", "predicted pair"]
+    assert set(h[0]) == {"kind", "n", "level", "estimate", "worst", "rho", "asymptotic"}
+    assert h[0]["rho"] == pytest.approx(4.0, rel=1e-3) and h[0]["asymptotic"] is True
+    n_b = math.ceil(40 * (h[0]["estimate"] * 2.0 / tol) ** 0.5 / 2.0)
+    assert [(n, lv) for n, lv, _ in g.calls] == [(10, 0), (10, 1), (10, 2), (n_b, 0), (n_b, 1)]
+    assert g.calls[3][2] is g.answers[2] and g.calls[4][2] is g.answers[3]
+    assert sol is g.answers[4] and est["relative"] <= tol
+    true_u = 0.5 * (2 * n_b) ** -2.0 / (1 + 0.5 * (2 * n_b) ** -2.0)
+    assert true_u <= est["u"]
+
+
+def test_certify_steady_a_lucky_pair_is_bounded_by_its_prediction():
+    """Kills certify.x_certify_steady__mutmut_376 (the prediction est·(n_fin/(3 n_b))^p: too
+    optimistic by (2/3)^p). Where the pair's difference is far below what the verified triple
+    predicts (a lucky crossing: here the error constant drops tenfold beyond 40 cells) the
+    reported estimate is the prediction / PAIR_SLACK, est_triple·(n_fin/(2 n_b))²/2, not the
+    pair's own."""
+    e = lambda N: (0.5 if N <= 40 else 0.05) * N ** -2.0
+    g = _Steady(e)
+    tol = 1e-7
+    sol = g.certify(tol)
+    h = sol.error_estimate["details"]["history"]
+    assert [x["kind"] for x in h] == ["triple", "predicted pair"]
+    n_b = g.calls[3][0]
+    assert sol.error_estimate["relative"] == pytest.approx(h[0]["estimate"] * (40 / (2.0 * n_b)) ** 2 / 2.0,
+                                                           rel=1e-12)
+
+
+def test_certify_steady_a_pair_off_its_prediction_is_refined_by_doubling():
+    """Kills certify.x_certify_steady__mutmut_146 (no rounding floor in the agreement test:
+    TypeError), _157, _158 (the agreement bound 4·prediction replaced by 4/prediction or
+    5·prediction), _176 (a disagreeing pair accepted because its estimate meets tol) and _193
+    (the loop left after a disagreeing pair: no answer at all). Beyond 40 cells the error constant
+    of p jumps 4.5×: the pair's p difference is 4.5× its prediction, so the pair is not trusted even
+    though its estimate would meet tol; refinement goes on by doubling from the pair and a triple
+    on the pair's base certifies, with the true errors within their estimates."""
+    eu = lambda N: 0.5 * N ** -2.0
+    ep = lambda N: (0.05 if N <= 40 else 0.225) * N ** -2.0
+    g = _Steady(eu, ep)
+    tol = 1e-7
+    sol = g.certify(tol)
+    est = sol.error_estimate
+    h = est["details"]["history"]
+    assert [x["kind"] for x in h] == ["triple", "predicted pair", "triple"]
+    assert h[1]["agrees_with_prediction"] is False and h[1]["estimate"] <= tol
+    n_b = g.calls[3][0]
+    assert [(n, lv) for n, lv, _ in g.calls[3:]] == [(n_b, 0), (n_b, 1), (n_b, 2)]
+    assert est["method"] == "richardson" and sol is g.answers[-1] and est["relative"] <= tol
+    N = 4 * n_b
+    assert ep(N) / (1 + ep(N)) <= est["p"] and eu(N) / (1 + eu(N)) <= est["u"]
+
+
+def _ext_error(e, N):
+    """The relative error of the extrapolated answer E_N = S_N + (S_N − S_{N/2})/3."""
+    return e(N) + (e(N) - e(N // 2)) / 3.0
+
+
+def test_certify_steady_extrapolated_estimate_and_predicted_triple():
+    """Kills certify.x_certify_steady__mutmut_261 (the extrapolated estimate multiplied by
+    2^p − 1 instead of divided: 9× pessimistic, so a cheaper grid would have sufficed, and the
+    published estimate is wrong), _319 and _323 (the extrapolated prediction's exponent
+    1/(p + 1) replaced: a grid off by far). e = 0.5 N⁻² + 3 N⁻³: the extrapolated answer
+    converges at order 3; at tol 1e-9 the first triple is asymptotic but not accurate, the next
+    triple starts at ⌈40·(2 ext/tol)^(1/3)/4⌉ and its extrapolation certifies, with the estimate
+    1.25‖E_ℓ − E_{ℓ−1}‖/(2^p − 1) (module docstring) in closed form."""
+    e = lambda N: 0.5 * N ** -2.0 + 3.0 * N ** -3.0
+    g = _Steady(e)
+    tol = 1e-9
+    sol = g.certify(tol, extrapolate=True)
+    est = sol.error_estimate
+    h = est["details"]["history"]
+    assert est["method"].startswith("richardson-extrapolated") and len(h) == 2
+    n_b = math.ceil(40 * (h[0]["extrapolated_estimate"] * 2.0 / tol) ** (1.0 / 3.0) / 4.0)
+    assert [(n, lv) for n, lv, _ in g.calls] == [(10, 0), (10, 1), (10, 2), (n_b, 0), (n_b, 1), (n_b, 2)]
+    N = 4 * n_b
+    e2, e1 = _ext_error(e, N), _ext_error(e, N // 2)
+    assert est["p"] == pytest.approx(1.25 * abs(e2 - e1) / (1 + e2) / 3.0, rel=1e-9)
+    assert abs(e2) / (1 + e2) <= est["p"] <= tol
+
+
+def test_certify_steady_extrapolates_only_when_that_certifies_strictly_better():
+    """Kills certify.x_certify_steady__mutmut_278 (the extrapolated answer returned whenever its
+    estimate meets tol, even when the plain one certifies better) and _279 (returned on a tie).
+    A third-order sequence (e = 2 N⁻³) is over-corrected by the order-2 extrapolation: ‖E_ℓ −
+    E_{ℓ−1}‖ exceeds ‖S_ℓ − S_{ℓ−1}‖ and the plain answer certifies better, so it is the one
+    returned; an exact method (e ≡ 0: every estimate 0) has nothing to gain from extrapolation."""
+    g = _Steady(lambda N: 2.0 * N ** -3.0)
+    sol = g.certify(1e-3, extrapolate=True)
+    h = sol.error_estimate["details"]["history"]
+    assert sol.error_estimate["method"] == "richardson" and sol is g.answers[2]
+    assert h[-1]["extrapolated_estimate"] > h[-1]["estimate"]
+    g = _Steady(lambda N: 0.0)
+    sol = g.certify(1e-3, extrapolate=True)
+    assert sol.error_estimate["method"] == "richardson" and sol is g.answers[2]
+    assert sol.error_estimate["relative"] == 0.0
+
+
+def test_certify_steady_an_estimate_equal_to_tol_meets_it():
+    """Kills certify.x_certify_steady__mutmut_277, _297 (≤ tol tightened to < tol: an estimate
+    equal to tol rejected, against the module docstring's 'every estimate is ≤ tol') and _333 (a
+    predicted grid factor of exactly 2 taken as a jump instead of one more doubling). Each run is
+    repeated with tol set to the first run's estimate, which the deterministic synthetic method
+    reproduces to the bit."""
+    e = lambda N: 0.5 * N ** -2.0 + 3.0 * N ** -3.0
+    first = _Steady(e).certify(1.0, extrapolate=True)
+    v = first.error_estimate["relative"]
+    again = _Steady(e).certify(v, extrapolate=True)
+    assert again.error_estimate["method"].startswith("richardson-extrapolated")
+    assert again.error_estimate["relative"] == v and len(again.error_estimate["details"]["grids"]) == 3
+    plain = lambda N: 0.5 * N ** -2.0
+    v = _Steady(plain).certify(1.0).error_estimate["relative"]
+    again = _Steady(plain).certify(v)
+    assert again.error_estimate["method"] == "richardson" and again.error_estimate["details"]["grids"] == [10, 20, 40]
+    g = _Steady(plain)
+    sol = g.certify(v / 2.0)                # predicted factor (2·est/tol)^(1/2) = 2 exactly: double
+    assert sol.error_estimate["method"] == "richardson" and g.grids() == [10, 20, 40, 80]
+
+
+class _DynamicGrids:
+    """``solve_level(n, level, rtol)`` for certify_dynamic on a synthetic method of lines: the
+    answer on N = n·2^level cells at integrator tolerance rtol has p = e^{−t}(1 − R²)(1 + e),
+    u = 0.01 t R (1 + e/10), t_ss = 3.7 (1 + e/10), e = es(N) + et(rtol) (space and time errors
+    chosen by the test). Records (n, level, rtol) per call; setup times are powers of two, so
+    their sum is exact."""
+
+    def __init__(self, es, et=lambda rtol: 0.0):
+        from edema_verify.scene import named_scene
+        self.scene = named_scene("fig3", kinematics="small", gamma=1.0)
+        self.es, self.et, self.calls, self.answers, self.setups = es, et, [], [], []
+
+    def __call__(self, n, level, rtol):
+        e = self.es(n * 2 ** level) + self.et(rtol)
+        grids = self
+
+        class Answer:
+            R, scene = np.linspace(0.0, 1.0, 6), grids.scene
+            resolution = {"n": n, "level": level, "rtol": rtol}
+            setup_time = 2.0 ** -(8 + len(grids.calls))
+            error_estimate = None
+
+            def fields(self, R, t):
+                R, t = np.asarray(R)[None, :], np.asarray(t)[:, None]
+                u, du = 0.01 * t * R * (1 + e / 10) + 0 * R, 0.01 * t * (1 + e / 10) + 0 * R
+                p = np.exp(-t) * (1 - R * R) * (1 + e)
+                return physics.derived(R + 0 * t, u, du, p, LAM, MU, "small")
+
+            def t_ss(self):
+                return 3.7 * (1 + e / 10)
+        self.calls.append((n, level, rtol))
+        self.answers.append(Answer())
+        self.setups.append(Answer.setup_time)
+        return self.answers[-1]
+
+    def certify(self, tol, n0=8, max_level=7):
+        from edema_verify.certify import certify_dynamic
+
+        class Backend:
+            name = "synthetic"
+        return certify_dynamic(Backend(), self.scene, tol, self, n0=n0, order=2.0, times=[0.5, 1.0, 2.0],
+                               max_level=max_level)
+
+
+def test_certify_dynamic_tightens_rtol_until_the_time_error_fits():
+    """Kills certify.x_certify_dynamic__mutmut_60, _248, _249, _250 (setup times lost or
+    miscounted), _78 (the coarse difference of the first triple taken between its ends: ratio 5
+    recorded for 4), _138, _140 (the time error measured on a finer grid, or against rtol·16),
+    _181 (the time step's worst quantity named by key order), _184 (the time check skipped: an
+    answer over tol returned), _212, _216, _221, _226, _228, _229, _230 (the new rtol
+    miscomputed or not computed), _232, _234 (the answer not re-solved at the new rtol) and _240,
+    _242–_246 (re-solved on another grid or with missing arguments). Space error 0.5 N⁻², time
+    error 100·rtol: the space estimate meets tol 1e-3 on 32 cells, the time error at rtol
+    0.05·tol does not, so rtol is cut by 0.5(tol − space)/time (< 1/16) and the finest grid is
+    solved again at that rtol, against rtol/16, and then fits."""
+    g = _DynamicGrids(lambda N: 0.5 * N ** -2.0, lambda rtol: 100.0 * rtol)
+    tol = 1e-3
+    sol = g.certify(tol)
+    est = sol.error_estimate
+    d, h = est["details"], est["details"]["history"]
+    r0 = 0.05 * tol
+    assert h[0]["rho"] == pytest.approx(4.0, rel=1e-2) and h[0]["asymptotic"] is True
+    space, t1, t2 = h[0], h[1], h[2]
+    assert t1["rtol"] == r0 and t1["estimate"] > tol
+    r1 = r0 * 0.5 * (tol - space["estimate"]) / t1["time_estimate"]
+    assert r1 < r0 / 16.0
+    assert g.calls == [(8, 0, r0), (8, 1, r0), (8, 2, r0), (8, 2, r0 / 16.0), (8, 2, r1), (8, 2, r1 / 16.0)]
+    assert sol is g.answers[4] and sol.resolution["rtol"] == d["rtol"] == t2["rtol"] == r1
+    assert est["relative"] == t2["estimate"] <= tol and d["time"] == t2["time_estimate"] and d["space"] == space["estimate"]
+    assert est[t2["worst"]] == est["relative"] and est[t1["worst"]] == max(est[k] for k in est if k not in ("relative", "method", "details"))
+    assert sol.setup_time == sum(g.setups)
+
+
+def test_certify_dynamic_gives_up_after_four_rtol_cuts():
+    """Kills certify.x_certify_dynamic__mutmut_130 (five rtol cuts instead of four). A time
+    error that hardly falls with rtol (∝ rtol^0.05, an integrator stuck at its own floor) is not
+    brought under tol: four tight solves and four re-solves on the accepted grid, then the
+    ConvergenceError naming the time error and the last rtol."""
+    from edema_verify.errors import ConvergenceError
+    g = _DynamicGrids(lambda N: 0.5 * N ** -2.0, lambda rtol: 0.5 * rtol ** 0.05)
+    with pytest.raises(ConvergenceError, match=r"the time error \(.*\) is not brought under tol 0.001 by rtol"):
+        g.certify(1e-3)
+    assert len(g.calls) == 3 + 8 and all(c[:2] == (8, 2) for c in g.calls[3:])
+
+
+def test_certify_dynamic_cell_cap_and_its_messages():
+    """Kills certify.x_certify_dynamic__mutmut_36 (the cap as n·2·level: grids beyond it solved)
+    and _40–_44, _51, _52 (the ConvergenceError's message: the last estimate and the quantity it
+    belongs to, or nothing when no triple was formed). A first-order sequence (ρ = √2 < 1.5)
+    is never asymptotic: with n₀ = 8, max_level = 4 the levels 0–4 are solved (8…128 cells) and
+    the message carries the last triple's estimate; with max_level = 1 there is no triple."""
+    from edema_verify.certify import richardson_estimates
+    from edema_verify.errors import ConvergenceError
+    from edema_verify.quantities import dynamic_quantities, relative_differences, probe
+    g = _DynamicGrids(lambda N: 0.3 * N ** -0.5)
+    with pytest.raises(ConvergenceError) as err:
+        g.certify(1e-6, max_level=4)
+    assert [c[:2] for c in g.calls] == [(8, lv) for lv in range(5)]
+    a, b, c = g.answers[-3:]
+    t = [0.5, 1.0, 2.0]
+    Q = lambda s, on: dynamic_quantities(s, probe(on), t)
+    est, _, _ = richardson_estimates(relative_differences(Q(a, a), Q(b, a)), relative_differences(Q(b, b), Q(c, b)),
+                                     2.0, 1e-6, rho_min=1.5)
+    k = max(est, key=est.get)
+    assert str(err.value) == (f"synthetic: dynamic tolerance 1e-06 not reached within 128 cells "
+                              f"(last estimate {est[k]:.2e} in {k})")
+    g = _DynamicGrids(lambda N: 0.3 * N ** -0.5)
+    with pytest.raises(ConvergenceError) as err:
+        g.certify(1e-6, max_level=1)
+    assert str(err.value) == "synthetic: dynamic tolerance 1e-06 not reached within 16 cells"
+
+
+def test_certify_dynamic_jumps_to_the_predicted_grid():
+    """Kills certify.x_certify_dynamic__mutmut_257 (the predicted factor (est·MARGIN·tol)^(1/p):
+    never a jump), _262 (no jump for a factor in (2, 3]), _269 (the finest grid of the triple
+    taken as n·2^(level−2): the new grid half the prediction) and _271 (the message of a
+    prediction beyond the cap lost). Space error 0.5 N⁻² at tol 3e-4: the first triple
+    (8, 16, 32) is asymptotic with a predicted factor (2 est/tol)^(1/2) ≈ 2.3, so the next triple
+    starts at ⌈32·factor/4⌉; with max_level = 3 (64 cells) that grid is refused up front."""
+    from edema_verify.errors import ConvergenceError
+    es = lambda N: 0.5 * N ** -2.0
+    g = _DynamicGrids(es)
+    tol = 3e-4
+    sol = g.certify(tol)
+    h = sol.error_estimate["details"]["history"]
+    f = (h[0]["estimate"] * 2.0 / tol) ** 0.5
+    assert 2.0 < f < 3.0 and h[0]["asymptotic"] and h[0]["estimate"] > tol
+    n_b = math.ceil(32 * f / 4.0)
+    assert [c[:2] for c in g.calls] == [(8, 0), (8, 1), (8, 2), (n_b, 0), (n_b, 1), (n_b, 2), (n_b, 2)]
+    assert sol.error_estimate["relative"] <= tol
+    with pytest.raises(ConvergenceError) as err:
+        _DynamicGrids(es).certify(tol, max_level=3)
+    assert str(err.value) == f"synthetic: dynamic tolerance 0.0003 needs about {32 * f:.0f} cells, beyond the 64 allowed"
+
+
+def test_certify_dynamic_trusts_a_slow_observed_ratio_and_meets_tol_on_a_tie():
+    """Kills certify.x_certify_dynamic__mutmut_98 (the dynamic ratio floor rho_min = 1.5 dropped:
+    an order-1.2 field, as time-dependent fields are near t = 0, would never be asymptotic) and
+    _128, _185 (≤ tol tightened to < tol for the space estimate and for the total: an estimate
+    equal to tol is rejected). With no time error the total is the space estimate, reproduced to
+    the bit when tol is set to it."""
+    g = _DynamicGrids(lambda N: 0.5 * N ** -1.2)
+    sol = g.certify(0.2)
+    h = sol.error_estimate["details"]["history"]
+    assert h[0]["asymptotic"] is True and 2.0 < h[0]["rho"] < 2.5 and len(g.calls) == 4
+    es = lambda N: 0.5 * N ** -2.0
+    v = _DynamicGrids(es).certify(1e-2).error_estimate["relative"]
+    g = _DynamicGrids(es)
+    sol = g.certify(v)
+    assert sol.error_estimate["relative"] == v and [c[:2] for c in g.calls] == [(8, 0), (8, 1), (8, 2), (8, 2)]
+
+
+def test_richardson_bars_are_inclusive():
+    """Kills certify.x_richardson_estimates__mutmut_49 (ρ ≥ 2^{p−½} tightened to >) and _56
+    (max(d₁, d₂) ≤ tol/(10·SAFETY) tightened to <): both bars include equality (module
+    docstring). ρ = 2^1.5 exactly (d₁ = 2^1.5, d₂ = 1) is asymptotic; d₁ = 2^-20 = tol/15 for
+    tol = 15·2^-20, with ρ = 2 (pre-asymptotic), is rounding noise, accepted with SAFETY·d₁."""
+    from edema_verify.certify import richardson_estimates
+    _, asym, rho = richardson_estimates({"p": 2.0 ** 1.5}, {"p": 1.0}, 2.0, 1e-3)
+    assert rho["p"] == 2.0 ** 1.5 and asym["p"] is True
+    tol = 15.0 * 2.0 ** -20
+    assert tol / (10.0 * 1.5) == 2.0 ** -20
+    est, asym, _ = richardson_estimates({"p": 2.0 ** -20}, {"p": 2.0 ** -21}, 2.0, tol)
+    assert asym["p"] is True and est["p"] == 1.5 * 2.0 ** -20
+
+
+# ------------------------------------------------------------------------------------- exact
+
+LAM_E, MU_E = 2.3, 0.7         # λ + 2μ = 3.7
+
+
+def _exact_scene(**kw):
+    from edema_verify.scene import Scene
+    base = dict(kinematics="small", edges=(0.2,), Lp=(10.0, 0.1), gamma=1.0, Y=1.7, lam=2.3, mu=0.7)
+    base.update(kw)
+    return Scene(**base)
+
+
+def test_exact_fields_are_linear_elasticity_of_its_own_u_and_p():
+    """Kills the exact.xǁExactSmallStrainǁfields mutants (no fast test called ``fields`` directly;
+    the conformance and the derived checks go through ``solution()``): the closed form's fields are
+    the small-strain ones of its own (u, u′, p), with λ + 2μ ≠ 1: er = u′, et = u/R,
+    σ_rr = λ(er + 2et) + 2μ er, J = 1 + er + 2et, compressive stress p − σ."""
+    from edema_verify.exact import ExactSmallStrain
+    sc = _exact_scene()
+    ex = ExactSmallStrain(sc)
+    R = np.array([0.1, 0.2, 0.45, 0.9])
+    e = ex.eval(R)
+    f = ex.fields(R)
+    er, et = e["du"], e["u"] / R
+    srr, stt = LAM_E * (er + 2 * et) + 2 * MU_E * er, LAM_E * (er + 2 * et) + 2 * MU_E * et
+    for k, v in {"u": e["u"], "p": e["p"], "strain_r": er, "strain_t": et, "J": 1 + er + 2 * et,
+                 "sigma_rr": srr, "sigma_tt": stt, "compressive_stress_r": e["p"] - srr,
+                 "compressive_stress_t": e["p"] - stt, "f": R + e["u"]}.items():
+        np.testing.assert_allclose(f[k], v, rtol=1e-13, atol=1e-16, err_msg=k)
+
+
+def test_exact_solution_object_nodes_and_constructor():
+    """Kills exact.x_exact_small_strain__mutmut_1, exact.x_exact_solution__mutmut_1 and
+    exact.xǁExactSmallStrainǁsolution__mutmut_1, _10, _11, _16, _18, _19, _25, _26, _38, _39 (the
+    closed form's Solution on other nodes, none, or under another backend name) and
+    xǁExactSmallStrainǁ__init____mutmut_2, _3 (the refusal of a forced scene losing its reason).
+    The closed form as a Solution carries the uniform 2001-node grid (the documented default) plus
+    the layer bounds, labelled backend 'exact', one per node count; a forced scene is refused."""
+    from edema_verify.exact import ExactSmallStrain, exact_small_strain, exact_solution
+    from edema_verify.scene import Forcing
+    sc = _exact_scene(edges=(0.20005,))
+    ex = exact_small_strain(sc)
+    assert isinstance(ex, ExactSmallStrain) and ex.scene is sc
+    for sol in (ex.solution(), exact_solution(sc)):
+        assert sol.backend == "exact"
+        np.testing.assert_array_equal(sol.R, np.unique(np.concatenate([np.linspace(0.0, 1.0, 2001), [0.20005]])))
+        np.testing.assert_allclose(sol.u, ex.eval(sol.R)["u"], rtol=0, atol=0)
+    assert ex.solution() is ex.solution() and ex.solution(11).R.size == 12
+    with pytest.raises(ValueError, match=r"^the closed-form solution is for unforced scenes only$"):
+        ExactSmallStrain(_exact_scene(forcing=Forcing(p_outer=0.1)))
+
+
+def test_exact_eval_takes_integer_points_and_raises_no_floating_point_error():
+    """Kills exact.xǁExactSmallStrainǁeval__mutmut_3, _5 (R not converted to float: integer
+    points give integer output arrays, u(1) and p(0) truncated) and _82 (R ≥ 0 as the safe
+    divisor test: 0/0 evaluated at the centre, 'invalid value' warnings, an error under
+    np.errstate('raise'))."""
+    from edema_verify.exact import ExactSmallStrain
+    ex = ExactSmallStrain(_exact_scene())
+    a, b = ex.eval([0, 1]), ex.eval(np.array([0.0, 1.0]))
+    for k in ("u", "du", "p", "dp"):
+        assert a[k].dtype == np.float64
+        np.testing.assert_array_equal(a[k], b[k])
+    assert b["p"][0] > 0.1
+    with np.errstate(all="raise"):
+        e = ex.eval(np.array([0.0, 0.5]))
+    assert e["u"][0] == 0.0 and e["du"][0] == pytest.approx((e["p"][0] + ex.c) / (ex.scene.lam + 2 * ex.scene.mu) / 3.0, rel=1e-14)
+
+
+def test_exact_uncertainty_rules():
+    """Kills exact.xǁExactSmallStrainǁuncertainty__mutmut_10, _12, _13, _15, _16, _18, _20, _21
+    (the rule without extended precision: 10·eps·Ȳ over each quantity's scale, floored at 1e-15)
+    and _52 (a stretch no longer given at least its strain's uncertainty). An evaluation in
+    float64 is the case of a platform without extended precision; the stretch rule matters where
+    float64 cancels (Lp̄ = 1e-6, module docstring), so that the strains carry a real rounding."""
+    from edema_verify.exact import ExactSmallStrain
+    from edema_verify.quantities import probe, steady_quantities
+    sc = _exact_scene(Y=3.0)
+    ex = ExactSmallStrain(sc, np.float64)
+    P = probe(ex.solution(101))
+    out = ex.uncertainty(P)
+    sc_q = steady_quantities(ex.solution(), P).scales
+    eps = np.finfo(np.float64).eps
+    assert set(out) == set(sc_q)
+    for k, v in sc_q.items():
+        assert out[k] == max(1e-15, 10 * eps * 3.0 / v), k
+    assert out["u"] > 1e-15
+    tiny = ExactSmallStrain(_exact_scene(Lp=(1e-6, 1e-6)))
+    out = tiny.uncertainty(probe(tiny.solution(101)))
+    for k in ("r", "t"):
+        assert out[f"strain_{k}"] > 1e-15 and out[f"stretch_{k}"] >= out[f"strain_{k}"]
+
+
+def test_laplace_reference_scales_with_the_time_scale_and_load():
+    """Kills the exact.xǁLaplaceReferenceǁe0 and p mutants (no fast test called them) and
+    _parts__mutmut_4, _22 (s·M for s/M, Lp/Ȳ for Lp·Ȳ: invisible with the defaults M = Ȳ = 1).
+    In Laplace space P(s; M) = G(s/M)/M, so p(r, t; M) = p(r, M t; 1) and e(0, t; M) =
+    e(0, M t; 1)/M; every value is ∝ Ȳ; p(0, t) from ``p`` equals ``p0``; and at late times
+    p(r, t) and e(0, t) reach the steady closed form (Γ̄ = ∞, constant Lp̄). Likewise t_ss(M) =
+    t_ss(1)/M, also where the root lies beyond the first bracket 10/max(Lp̄, 1) (kills
+    xǁLaplaceReferenceǁt_ss__mutmut_23: the bracket never widened, brentq's signs equal)."""
+    from edema_verify.exact import ExactSmallStrain, LaplaceReference
+    from edema_verify.scene import Scene
+    one = LaplaceReference(2.0, Y=1.0, lam=0.5, mu=0.25)
+    two = LaplaceReference(2.0, Y=3.0, lam=1.0, mu=0.5)             # M = 2
+    t = np.array([0.05, 0.3])
+    np.testing.assert_allclose(two.p0(t), 3.0 * one.p0(2 * t), rtol=1e-10)
+    np.testing.assert_allclose(two.e0(t), 3.0 * one.e0(2 * t) / 2.0, rtol=1e-10)
+    np.testing.assert_allclose(two.p([0.0, 0.5], t[:1]), 3.0 * one.p([0.0, 0.5], 2 * t[:1]), rtol=1e-10)
+    assert two.p([0.0], t[:1])[0, 0] == pytest.approx(two.p0(t[:1])[0], rel=1e-12)
+    ex = ExactSmallStrain(Scene(kinematics="small", Lp=(2.0,), gamma=float("inf"), Y=3.0, lam=1.0, mu=0.5))
+    e = ex.eval(np.array([0.0, 0.5]))
+    late = [20.0]
+    np.testing.assert_allclose(two.p([0.0, 0.5], late)[0], e["p"], rtol=1e-9)
+    assert two.e0(late)[0] == pytest.approx(3.0 * e["du"][0], rel=1e-9)        # u′(0) = e(0)/3
+    assert two.p0_steady() == pytest.approx(e["p"][0], rel=1e-12)
+    slow = LaplaceReference(0.3, lam=0.001, mu=0.001)        # M = 0.003: t_ss ≈ 17, beyond the first bracket 10
+    assert slow.t_ss() == pytest.approx(LaplaceReference(0.3).t_ss() / 0.003, rel=1e-8)
+
+
+def test_exact_closed_form_on_thin_stiff_layers_and_its_derivatives():
+    """Kills exact.xǁ_Layerǁ__init____mutmut_15, _16 (the small basis of a layer expanded about
+    1.5(a + c) or (a − c)/2 instead of its midpoint: for a thin stiff layer, k·width = 1, the two
+    basis functions become nearly parallel and the closed form singular or wrong by 1e10 in u),
+    xǁ_Layerǁbasis__mutmut_130 (e^{−k(r+a)} for e^{−k(r−a)}: at Lp̄ = 1e6 on [0.5, 1] the
+    unnormalised basis underflows and the system is singular) and _139 (the derivative of the
+    rising exponential with c/… for c·…: p′ no longer the derivative of p in an inner stiff
+    layer). Checks: the thin-layer closed form's rounding stays at float64 level, the stiff one
+    is p = Ȳ deep inside and flat, and p′, u′ are the derivatives of p, u in every layer
+    (central differences, h = 1e-6)."""
+    from edema_verify.exact import ExactSmallStrain
+    from edema_verify.quantities import probe
+    thin = ExactSmallStrain(_exact_scene(edges=(0.2, 0.21), Lp=(10.0, 1e4, 0.1)))
+    assert max(thin.uncertainty(probe(thin.solution(101))).values()) <= 1e-13
+    assert abs(thin.eval(np.array([0.205]))["u"][0]) < 0.1
+    stiff = ExactSmallStrain(_exact_scene(edges=(0.5,), Lp=(1.0, 1e6)))
+    e = stiff.eval(np.array([0.75]))
+    assert e["p"][0] == pytest.approx(1.7, rel=1e-12) and abs(e["dp"][0]) < 1e-12
+    assert max(stiff.uncertainty(probe(stiff.solution(101))).values()) <= 1e-13
+    ex = ExactSmallStrain(_exact_scene(edges=(0.2, 0.6), Lp=(10.0, 1e3, 0.1)))
+    R = np.array([0.1, 0.3, 0.45, 0.55, 0.8])
+    h = 1e-6
+    lo, mid, hi = ex.eval(R - h), ex.eval(R), ex.eval(R + h)
+    for f, df in (("p", "dp"), ("u", "du")):
+        np.testing.assert_allclose((hi[f] - lo[f]) / (2 * h), mid[df], rtol=1e-6, atol=1e-9, err_msg=f)
+
+
+# ---------------------------------------------------------------------------------- backends/fd
+
+def _fd_system(kinematics="finite", gamma=3.0, n=4, forcing=None, R=None):
+    from edema_verify.backends import fd
+    from edema_verify.grids import layer_grid
+    from edema_verify.scene import Scene
+    sc = Scene(kinematics=kinematics, edges=(0.3,), Lp=(10.0, 0.5), gamma=gamma, Y=1.3, lam=2.3, mu=0.7,
+               forcing=forcing)
+    if R is None:
+        R = layer_grid(sc, n, 0, graded=True, origin=fd.ORIGIN)
+    return fd, sc, fd.FDSystem(sc, R)
+
+
+def _state(sysm):
+    """A smooth admissible state (u = 0 at R = 0, u(1) = u_outer; p arbitrary)."""
+    R = sysm.R
+    u = 0.04 * R * (1 - R) + sysm.scene.terms.u_outer * R ** 3
+    p = 0.8 - 0.5 * R ** 2 + 0.1 * np.sin(3 * R)
+    return sysm.pack(u, p)
+
+
+def _complex_step(F, x):
+    J = np.empty((x.size, x.size))
+    for j in range(x.size):
+        xc = x.astype(complex)
+        xc[j] += 1e-200j
+        J[:, j] = F(xc).imag / 1e-200
+    return J
+
+
+@pytest.mark.parametrize("case", ["finite-robin", "finite-forced", "finite-dirichlet-N2", "small-dirichlet"])
+def test_fd_band_jacobian_is_the_exact_derivative_of_the_residual(case):
+    """Kills backends.fd.xǁFDSystemǁjacobian__mutmut_277, _293, _304, _312, _415, _444 and
+    xǁFDSystemǁ__init____mutmut_124, _127, _128, _129, _154, _157 (the band Jacobian's
+    entries or the node-strain stencils Er, Et it is assembled from) and
+    xǁFDSystemǁnode_strains__mutmut_5 (u′(0) = u₁·h₀: the residual no longer what the
+    Jacobian differentiates). The module docstring states the Jacobian is exact: against a dense
+    complex-step Jacobian of the residual (exact to rounding) on a graded two-layer grid, finite
+    strain with Γ̄ = 3 (with and without boundary data u_outer, p_outer), finite strain with
+    Γ̄ = ∞ on the smallest grid (N = 2, where the p_N row touches u_0), and small strain. A wrong
+    entry costs Newton its quadratic convergence, or its convergence."""
+    from edema_verify.scene import Forcing
+    if case == "finite-robin":
+        fd, sc, sysm = _fd_system()
+    elif case == "finite-forced":
+        fd, sc, sysm = _fd_system(forcing=Forcing(u_outer=0.01, p_outer=0.2))
+    elif case == "finite-dirichlet-N2":
+        fd, sc, sysm = _fd_system(gamma=math.inf, R=np.array([0.0, 0.3, 1.0]))
+    else:
+        fd, sc, sysm = _fd_system(kinematics="small", gamma=math.inf)
+    x = _state(sysm)
+    J = sysm.jacobian(x).toarray()
+    ref = _complex_step(sysm.residual, x)
+    np.testing.assert_allclose(J, ref, rtol=1e-11, atol=1e-12 * np.abs(ref).max())
+    assert fd._node_pattern(sysm.N).toarray()[ref != 0].all()      # the pattern covers the Jacobian
+
+
+def test_fd_node_strains_stencils_and_packing():
+    """Kills backends.fd.xǁFDSystemǁ__init____mutmut_94, _99 (the one-sided derivative at R = 1
+    built from the wrong spacings: not exact for a quadratic on a nonuniform grid) and the
+    xǁFDSystemǁpack mutants, x__node_pattern__mutmut_48 (the pattern built out of bounds for
+    N ≥ 6) (no fast test packed a state: the unknowns are interleaved
+    u₀, p₀, u₁, p₁, …, module docstring). The node strains use the three-point derivative, exact
+    for u = aR + bR² at every node but R = 0, where u′ ≈ u₁/h₀ (and et = u′)."""
+    fd, sc, sysm = _fd_system(R=np.array([0.0, 0.1, 0.3, 0.45, 0.62, 0.8, 1.0]))
+    R = sysm.R
+    u = 0.03 * R - 0.02 * R ** 2
+    er, et = sysm.node_strains(u)
+    np.testing.assert_allclose(er[1:], 0.03 - 0.04 * R[1:], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(et[1:], u[1:] / R[1:], rtol=1e-14)
+    assert er[0] == et[0] == pytest.approx(u[1] / R[1], rel=1e-14)
+    p = 1.0 - R
+    x = sysm.pack(u, p)
+    assert x.shape == (2 * R.size,)
+    np.testing.assert_array_equal(x[0::2], u)
+    np.testing.assert_array_equal(x[1::2], p)
+    assert fd._node_pattern(30).shape == (62, 62)             # any grid size, not only the small ones
+    su, sp_ = sysm.split(x)
+    np.testing.assert_array_equal(su, u)
+    np.testing.assert_array_equal(sp_, p)
+
+
+def test_fd_admissible_states():
+    """Kills backends.fd.xǁFDSystemǁadmissible__mutmut_2, _4 (small strain has no admissibility
+    limit: every state is admissible; the mutants refuse them, or check the finite-strain bound
+    −1): a small-strain state with a strain below −1 is admissible, a finite-strain one is not."""
+    fd, sc, small = _fd_system(kinematics="small")
+    u = -1.5 * small.R * (1 - small.R)                     # er, et < −1 near the centre
+    x = small.pack(u, np.zeros_like(u))
+    assert small.admissible(x) is True
+    _, _, finite = _fd_system()
+    assert finite.admissible(finite.pack(u, np.zeros_like(u))) is False
+    assert finite.admissible(_state(finite)) is True
+
+
+def test_fd_answer_record_grid_timing_and_warm_start(monkeypatch):
+    """Kills backends.fd.xǁFDBackendǁ_solve__mutmut_2 (ungraded grid by default), _60, _73 (the
+    warm start garbled or dropped: a warm start from the answer itself must converge at once),
+    _95, _113, _114, _120, _140, _145 (the answer's backend name, message, iteration count and
+    diagnostics keys) and _105, _135, _136, _138 (setup and solve times: the clock is scripted,
+    t₀…t₃ = 1, 3, 7, 15 s, so setup = (t₁ − t₀) + (t₃ − t₂) = 10 s and solve = t₂ − t₁ = 4 s)."""
+    from edema_verify.api import get_backend
+    from edema_verify.grids import layer_grid
+    from edema_verify.scene import Scene, named_scene
+    fdb = get_backend("fd")
+    from edema_verify.backends import fd
+    sc = named_scene("fig3", Y=3.0)                                 # finite strain, a large load
+    sol = fdb._solve(sc, 20)
+    stiff = Scene(kinematics="small", edges=(0.2,), Lp=(1e4, 0.1))          # boundary layers: the grid is graded
+    graded = layer_grid(stiff, 20, 0, graded=True, origin=fd.ORIGIN)
+    assert graded.size != layer_grid(stiff, 20, 0, graded=False, origin=fd.ORIGIN).size or \
+        np.any(graded != layer_grid(stiff, 20, 0, graded=False, origin=fd.ORIGIN))
+    np.testing.assert_array_equal(fdb._solve(stiff, 20).R, graded)
+    assert sol.backend == "fd" and sol.message == "Newton converged" and sol.iterations >= 3
+    assert set(sol.diagnostics) == {"newton_step", "continuation", "unknowns"}
+    assert sol.diagnostics["unknowns"] == 2 * sol.R.size
+    again = fdb._solve(sc, 20, guess=sol)
+    assert again.iterations <= 1
+    np.testing.assert_allclose(again.p, sol.p, rtol=0, atol=1e-10)
+    clock = iter([1.0, 3.0, 7.0, 15.0])
+    monkeypatch.setattr(fd, "time", types.SimpleNamespace(perf_counter=lambda: next(clock)))
+    timed = fdb._solve(sc, 20, guess=sol)
+    assert (timed.setup_time, timed.solve_time) == (10.0, 4.0)
+
+
+def test_fd_dynamic_default_rtol():
+    """Kills backends.fd.xǁFDBackendǁ_solve__mutmut_3 (the dynamic BDF tolerance default 1e-8
+    replaced by 1.00000001: an answer with no accuracy at all)."""
+    from edema_verify.api import get_backend
+    from edema_verify.scene import named_scene
+    sol = get_backend("fd")._solve(named_scene("fig5", t_end=0.05), 10)
+    assert sol.resolution["rtol"] == 1e-8
+
+
+# ---------------------------------------------------------------------------- backends/spectral
+
+def _geometric_coefficients(N, rho_u, rho_p, floor_from=None):
+    """One piece's Chebyshev coefficients (N+1, 4) for (u, u′, p, p′): |c_k| = ρ^k exactly
+    (u′, p′ columns are not read by the decay fit), optionally zero from index floor_from on."""
+    k = np.arange(N + 1, dtype=float)
+    c = np.zeros((N + 1, 4))
+    c[:, 0], c[:, 2] = rho_u ** k, rho_p ** k
+    if floor_from is not None:
+        c[floor_from:, [0, 2]] = 0.0
+    return c
+
+
+def _system():
+    from edema_verify.backends.spectral import SpectralSystem, pieces
+    from edema_verify.scene import named_scene
+    sc = named_scene("fig3", kinematics="small")
+    return SpectralSystem(sc, pieces(sc), 8)
+
+
+def test_spectral_decay_fit_of_geometric_coefficients():
+    """Kills backends.spectral.xǁSpectralSystemǁdecay__mutmut_6 (every set reported as fitted:
+    'resolved' never true), _9 (N read from the second piece: a one-piece answer fails), _32,
+    _33, _35, _37, _40, _41 (pieces with different N: wrong columns, scales or N), _61 (the fit
+    window starting at n/3 instead of ⌊n/3⌋: the tail extrapolated from shifted k), _78 (exactly
+    four points above rounding not fitted) and _94 (the weights summed over both fields at once:
+    fields with different numbers of points get wrong means). For |c_k| = ρ^k the least-squares
+    line through log max_{j≥k}|c_j| is exact: ρ is the slowest field's ratio and the tail the
+    largest ρ^N / scale, with scale = Σ|c_k| ≥ max|f| (p's; u's floored at 1e-4 of it). Kills
+    _37 too (u′'s column fitted in place of u's when the pieces' N differ)."""
+    s = _system()
+    N = 16                                   # ⌊16/3⌋ = 5: the fit window k = 5…16
+    one = [_geometric_coefficients(N, 0.5, 0.3)]
+    rho, tail, resolved = s.decay(one)
+    su, sp_ = sum(0.5 ** k for k in range(N + 1)), sum(0.3 ** k for k in range(N + 1))
+    assert rho == pytest.approx(0.5, rel=1e-12) and resolved is False
+    assert tail == pytest.approx(max(0.5 ** N / su, 0.3 ** N / sp_), rel=1e-10)
+    two = [_geometric_coefficients(N, 0.5, 0.3), _geometric_coefficients(10, 0.2, 0.6)]     # N differs
+    rho, tail, resolved = s.decay(two)
+    su = max(sum(0.5 ** k for k in range(N + 1)), sum(0.2 ** k for k in range(11)))
+    sp_ = max(sum(0.3 ** k for k in range(N + 1)), sum(0.6 ** k for k in range(11)))
+    assert rho == pytest.approx(0.6, rel=1e-12)
+    assert tail == pytest.approx(max(0.5 ** N / su, 0.3 ** N / sp_, 0.2 ** 10 / su, 0.6 ** 10 / sp_), rel=1e-10)
+    # p above rounding on k ≤ 8 (four points of the window 5…16), u on k ≤ 12 (eight points);
+    # the u′ column (not fitted) decays slowest
+    mixed = _geometric_coefficients(N, 0.3, 0.5)
+    mixed[9:, 2] = 0.0
+    mixed[13:, 0] = 0.0
+    mixed[:, 1] = 0.9 ** np.arange(N + 1)
+    rho, tail, resolved = s.decay([mixed])
+    assert rho == pytest.approx(0.5, rel=1e-12) and resolved is False
+    su, sp_ = sum(0.3 ** k for k in range(13)), sum(0.5 ** k for k in range(9))
+    assert tail == pytest.approx(max(0.3 ** N / su, 0.5 ** N / sp_), rel=1e-10)
+    two[1][:, 1] = 0.95 ** np.arange(11)                  # u′ of the second piece: never fitted
+    assert s.decay(two)[0] == pytest.approx(0.6, rel=1e-12)
+    flat = [_geometric_coefficients(N, 0.5, 0.3, floor_from=1)]                  # only c_0: rounding level
+    assert s.decay(flat) == (0.0, 0.0, True)
+
+
+def _spectral_tol(scene, tol, **opts):
+    """A --tol spectral answer, with the setup time of every solve it made."""
+    from edema_verify.api import get_backend
+    be = get_backend("spectral")
+    setups = []
+    orig = be._solve_points
+
+    def recording(*a, **k):
+        sol = orig(*a, **k)
+        setups.append(sol.setup_time)
+        return sol
+    be.__dict__["_solve_points"] = recording
+    try:
+        sol = be._solve_tol(scene, tol, **opts)
+    finally:
+        del be.__dict__["_solve_points"]
+    return sol, setups
+
+
+def test_spectral_tol_answer_records_its_method_decay_and_history():
+    """Kills backends.spectral.xǁSpectralBackendǁ_solve_tol__mutmut_44 (only the last solve's
+    setup time counted), _86, _87 (the displacement exponent 1.5 dropped or applied to every
+    quantity), _93, _95 (the measured error ratio lost), _155, _156, _162, _168, _169, _171
+    (the published method and details: decay, tail ratio, coarse N) and _181, _182 (the
+    resolution history). Fig 3 (finite strain) at tol 1e-8 from N₀ = 12: the record names the
+    geometric remainder, the decay of the accepted answer's coefficients, the coarse N and a tail
+    ratio ≤ 1/2, and the history holds every (N, change) after the first."""
+    from edema_verify.scene import named_scene
+    sol, setups = _spectral_tol(named_scene("fig3"), 1e-8)
+    est = sol.error_estimate
+    assert est["method"] == ("geometric remainder of the change from the coarser N (decay fitted to the "
+                             "Chebyshev coefficients)")
+    d = est["details"]
+    assert set(d) == {"decay", "tail_ratio", "coarse_n"}
+    assert d["decay"] == sol._decay[0] and 0.0 < d["decay"] < 1.0
+    assert 0.0 < d["tail_ratio"] <= 0.5 and d["coarse_n"] == 12
+    h = sol.diagnostics["resolution_history"]
+    assert len(h) == len(setups) - 1 >= 1 and h[-1][0] == sol.resolution["points_per_piece"]
+    assert all(v > 0 for _, v in h)
+    assert sol.setup_time == pytest.approx(sum(setups), rel=1e-12)
+    assert est["relative"] <= 1e-8
+
+
+def test_spectral_tol_at_rounding_level_and_newton_options():
+    """Kills backends.spectral.xǁSpectralBackendǁ_solve_tol__mutmut_103, _104 (the rule for two
+    answers at rounding level: an IndexError, or no estimate so N grows to the cap), _164, _165,
+    _172, _174, _175, _176 (its method name) and _23 (the caller's Newton options dropped).
+    At Γ̄ = 0 nothing leaves the tissue: p ≡ Ȳ, u ≡ 0, no Chebyshev coefficient above rounding,
+    and the answer is certified by its change. maxiter = 1 cannot converge finite strain: the
+    loud failure must come through."""
+    from edema_verify.errors import ConvergenceError
+    from edema_verify.scene import named_scene
+    sol, _ = _spectral_tol(named_scene("fig3", gamma=0.0), 1e-8)
+    assert sol.error_estimate["method"] == "rounding level (no coefficient above rounding)"
+    assert sol.error_estimate["relative"] <= 1e-8
+    with pytest.raises(ConvergenceError):
+        _spectral_tol(named_scene("fig3", Y=3.0), 1e-6, maxiter=1)
+
+
+def test_spectral_rounding_noise_record():
+    """Kills backends.spectral.xǁSpectralBackendǁrounding__mutmut_13, _17 (the Jacobian not
+    rebuilt when Newton kept no factorisation: no rounding floor at all), _44 (a periphery
+    maximum's noise multiplied by its scale) and _51 (the outflow's noise under another key).
+    A maximum moves by at most its field's largest change, in the same scale, so its noise equals
+    that of the field for the compressive stresses."""
+    from edema_verify.api import get_backend
+    from edema_verify.quantities import probe
+    from edema_verify.scene import named_scene
+    be = get_backend("spectral")
+    sol = be._solve(named_scene("fig3"), 24)
+    P = probe(sol)
+    out = be.rounding(sol, P)
+    assert "outflow" in out and out["outflow"] < 1e-10
+    for k in ("r", "t"):
+        assert out[f"max_compressive_stress_{k}"] == out[f"compressive_stress_{k}"]
+    sol._lu = None
+    again = be.rounding(sol, P)
+    assert set(again) == set(out) and max(again.values()) < 1e-10
+
+
+def test_spectral_answer_record_and_warm_start():
+    """Kills backends.spectral.xǁSpectralBackendǁ_solve_points__mutmut_74 (p's nodes on later
+    pieces misaligned: p shorter than R), _78, _90, _102, _111, _119, _128, _134, _137 (the
+    answer's coefficient tail, backward error, iterations, message, resolution and diagnostics
+    keys) and xǁSpectralBackendǁ_solve__mutmut_16 (the guess dropped: a warm start from the
+    answer itself must converge at once). A stiff layered scene is split into several pieces; the
+    answer's nodes are those of every piece, shared ends once."""
+    from edema_verify.api import get_backend
+    from edema_verify.backends.spectral import pieces
+    from edema_verify.scene import Scene
+    be = get_backend("spectral")
+    sc = Scene(kinematics="finite", edges=(0.2,), Lp=(10.0, 2e3), gamma=1.0, Y=2.0)
+    pcs = pieces(sc)
+    assert len(pcs) >= 3
+    sol = be._solve(sc, 10)
+    assert sol.R.size == sol.u.size == sol.p.size == 10 * len(pcs) + 1 and np.all(np.diff(sol.R) > 0)
+    np.testing.assert_allclose(sol.p, sol.eval(sol.R)["p"], rtol=0, atol=1e-14)
+    assert sol.message == "Newton converged" and sol.iterations >= 2 and 0.0 <= sol.backward_error < 1e-8
+    assert sol.resolution == {"points_per_piece": 10, "pieces": len(pcs), "n": 10, "nodes": sol.R.size}
+    d = sol.diagnostics
+    assert set(d) == {"newton_step", "continuation", "unknowns", "coefficient_tail", "piece_edges"}
+    assert d["coefficient_tail"] == sol._system.tail(sol._coef) and d["unknowns"] == 2 * 11 * len(pcs)
+    assert d["piece_edges"] == [a for a, _, _ in pcs] + [1.0]
+    again = be._solve(sc, 10, guess=sol)
+    assert again.iterations <= 1
+
+
+def test_spectral_next_n_rules():
+    """Kills backends.spectral.xǁSpectralBackendǁ_next_n__mutmut_1, _3 (the step N + 4 for an
+    answer at rounding level), _5 (the geometric prediction never used), _40 (the floor N + 4 of
+    a prediction) and _46 (×2.5 instead of ×1.5 while the decay is not geometric): the rules of
+    the docstring, the result even."""
+    from edema_verify.backends.spectral import MARGIN, SpectralBackend
+    from edema_verify.certify import SAFETY
+    nxt = SpectralBackend._next_n
+    assert nxt(12, 0.0, 0.0, 1e-8, True) == 16
+    assert nxt(12, 0.95, 1e-3, 1e-8, False) == 18 and nxt(13, 0.95, 1e-3, 1e-8, False) == 20
+    assert nxt(12, 0.5, 1e-14, 1e-8, False) == 16                    # already predicted below tol: N + 4
+    assert nxt(12, 0.85, 1.0, 1e-14, False) == 36                     # capped at 3N
+    n = nxt(12, 0.5, 1e-6, 1e-8, False)
+    assert n % 2 == 0 and 16 <= n < 36
+    pred = lambda m: SAFETY * 0.25 * 1e-6 * 0.5 ** (m - 12) * m * m
+    assert pred(n) <= 1e-8 / MARGIN < pred(n - 4)
+
+
+def test_spectral_tol_below_rounding_fails_at_the_plateau():
+    """Kills backends.spectral.xǁSpectralBackendǁ_solve_tol__mutmut_187 (the plateau test never
+    true: N grows to the cap) and _196 (its message). tol 1e-16 is below fig 3's rounding: the
+    changes stop shrinking and the solve fails loudly, naming the plateau and every (N, change)."""
+    from edema_verify.errors import ConvergenceError
+    from edema_verify.api import get_backend
+    from edema_verify.scene import named_scene
+    with pytest.raises(ConvergenceError, match=r"^spectral: tolerance 1e-16 not reached: the solution stopped "
+                                               r"improving \(rounding plateau\); \(N, change\): \(\d+, "):
+        get_backend("spectral")._solve_tol(named_scene("fig3", kinematics="small"), 1e-16)
+
+
+@pytest.mark.parametrize("gamma", [3.0, math.inf])
+def test_spectral_jacobian_is_the_exact_derivative_of_the_residual(gamma):
+    """Kills backends.spectral.xǁSpectralSystemǁjacobian__mutmut_238 (∂(p − p_outer)/∂p = 2 at
+    Γ̄ = ∞), _250 and _254 (the Robin row's ĉ′ term with p + p_outer, or p at the wrong node):
+    the dense Jacobian against central differences of the residual (h = 1e-6), finite
+    strain with boundary data u_outer, p_outer on two pieces."""
+    from edema_verify.backends.spectral import SpectralSystem, pieces
+    from edema_verify.scene import Forcing, Scene
+    sc = Scene(kinematics="finite", edges=(0.3,), Lp=(10.0, 0.5), gamma=gamma, Y=1.3, lam=2.3, mu=0.7,
+               forcing=Forcing(u_outer=0.01, p_outer=0.2))
+    s = SpectralSystem(sc, pieces(sc), 6)
+    x = s.pack(lambda R: (0.04 * R * (1 - R) + 0.01 * R ** 3, 0.8 - 0.5 * R ** 2 + 0.1 * np.sin(3 * R)))
+    J = np.asarray(s.jacobian(x))
+    ref = np.empty_like(J)
+    h = 1e-6
+    for j in range(x.size):
+        e = np.zeros_like(x)
+        e[j] = h
+        ref[:, j] = (s.residual(x + e) - s.residual(x - e)) / (2 * h)
+    np.testing.assert_allclose(J, ref, rtol=1e-5, atol=1e-6 * np.abs(ref).max())
+
+
+def test_spectral_admissibility_pieces_and_small_inputs():
+    """Kills backends.spectral.xǁSpectralSystemǁadmissible__mutmut_4, _14 (small strain refused;
+    et = u·R for u/R), xǁSpectralSystemǁevaluator__mutmut_63 (u returned flat for a 2-D R),
+    xǁSpectralBackendǁ_solve__mutmut_8 (N = 2 refused: the docstring's minimum is 2) and
+    x_pieces__mutmut_8, _21, _24 (the split rule: a layer with √Lp̄·width = 16 exactly is not
+    split; an interior stiff layer is cut at d = 4/k, 16/k, … from both ends while d < 0.75 of its
+    half width: k = 125 on [0.2, 0.6] gives cuts 0.032 and 0.128 from each end, k = 80 only
+    0.05, as 0.2 is beyond 0.75·0.2)."""
+    from edema_verify.api import get_backend
+    from edema_verify.backends.spectral import SpectralSystem, pieces
+    from edema_verify.scene import Scene
+    fin = Scene(kinematics="finite", edges=(0.3,), Lp=(10.0, 0.5))
+    s = SpectralSystem(fin, pieces(fin), 6)
+    const = s.pack(lambda R: (np.full_like(R, -0.3), np.zeros_like(R)))     # u′ = 0, u/R ≤ −1 near R = 0.3
+    assert s.admissible(const) is False
+    assert s.admissible(s.pack(lambda R: (0.01 * R, np.zeros_like(R)))) is True
+    small = Scene(kinematics="small", edges=(0.3,), Lp=(10.0, 0.5))
+    assert SpectralSystem(small, pieces(small), 6).admissible(const) is True
+    sol = get_backend("spectral")._solve(small, 2)
+    R2 = np.array([[0.1, 0.5], [0.7, 1.0]])
+    e = sol.eval(R2)
+    assert all(e[k].shape == (2, 2) for k in ("u", "du", "p", "dp"))
+    np.testing.assert_array_equal(e["u"].ravel(), sol.eval(R2.ravel())["u"])
+    assert pieces(Scene(Lp=(256.0,))) == [(0.0, 1.0, 256.0)]
+    cuts = sorted({a for a, _, _ in pieces(Scene(edges=(0.2, 0.6), Lp=(1.0, 15625.0, 1.0)))} | {1.0})
+    np.testing.assert_allclose(cuts, [0.0, 0.2, 0.232, 0.328, 0.472, 0.568, 0.6, 1.0], rtol=0, atol=1e-15)
+    cuts = sorted({a for a, _, _ in pieces(Scene(edges=(0.2, 0.6), Lp=(1.0, 6400.0, 1.0)))} | {1.0})
+    np.testing.assert_allclose(cuts, [0.0, 0.2, 0.25, 0.55, 0.6, 1.0], rtol=0, atol=1e-15)     # k = 80: 0.2 > 0.15
+
+
+def test_spectral_coefficient_tail_and_scales():
+    """Kills backends.spectral.xǁSpectralSystemǁtail__mutmut_11, _22, _34 (the plateau rule's
+    envelope: started at 1, over the wrong number of trailing coefficients, or published under
+    another key) and xǁSpectralSystemǁ_scales__mutmut_27 (u's scale floored at 1 instead of
+    1e-300). The tail is max|c_k| over the last max(3, ⌈N/6⌉) coefficients, relative to
+    Σ|c_k| (u's floored at 1e-4 of p's)."""
+    s = _system()
+    c = _geometric_coefficients(24, 0.5, 0.3)
+    c[:, 0] *= 1e-3                                       # a small displacement: scale 2e-3
+    est = s.tail([c])
+    su, sp_ = 1e-3 * sum(0.5 ** k for k in range(25)), sum(0.3 ** k for k in range(25))
+    assert est["u"] == pytest.approx(1e-3 * 0.5 ** 20, rel=1e-14)          # k = ⌈25/6⌉ = 5: c₂₀…c₂₄
+    assert est["p"] == pytest.approx(0.3 ** 20, rel=1e-14)
+    assert est["u_rel"] == pytest.approx(est["u"] / su, rel=1e-12) and est["p_rel"] == pytest.approx(est["p"] / sp_, rel=1e-12)
+    assert set(est) == {"u", "p", "u_rel", "p_rel"}
+
+
+def test_spectral_tol_estimate_follows_its_formula():
+    """Kills backends.spectral.xǁSpectralBackendǁ_solve_tol__mutmut_86, _87 (the growth exponent
+    of the displacement quantities, 1.5, and of the rest, 2, swapped for one another): the
+    estimate of each quantity is SAFETY·c_k·r_k/(1 − r_k), r_k = (t_N/t_N₀)(N/N₀)^κ_k, from the
+    change c_k between the coarse and the accepted answer (docstring), recomputed here from a
+    fresh coarse solve."""
+    from edema_verify.api import get_backend
+    from edema_verify.backends.spectral import DISPLACEMENT_VALUES
+    from edema_verify.certify import SAFETY
+    from edema_verify.quantities import probe, relative_differences, steady_quantities
+    from edema_verify.scene import named_scene
+    be = get_backend("spectral")
+    sc = named_scene("fig3")
+    sol, setups = _spectral_tol(sc, 1e-8)
+    d = sol.error_estimate["details"]
+    assert len(setups) == 2
+    coarse = be._solve(sc, d["coarse_n"])
+    N, Nc = sol.resolution["points_per_piece"], d["coarse_n"]
+    tr = sol._decay[1] / coarse._system.decay(coarse._coef)[1]
+    assert d["tail_ratio"] == pytest.approx(tr * (N / Nc) ** 2, rel=1e-9)
+    P = probe(sol)
+    change = relative_differences(steady_quantities(coarse, P), steady_quantities(sol, P))
+    noise = 2.0 * np.finfo(float).eps * N * N
+    for k, v in change.items():
+        r = tr * (N / Nc) ** (1.5 if k in DISPLACEMENT_VALUES else 2.0)
+        assert sol.error_estimate[k] == pytest.approx(max(SAFETY * v * r / (1 - r), noise), rel=1e-6), k

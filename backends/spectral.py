@@ -48,6 +48,10 @@ __all__ = ["SpectralBackend", "SpectralSystem", "pieces", "cheb", "cheb_coeffici
 STIFF = 16.0            # √Lp · width above which a layer is split
 N_MAX = 256             # points per piece before giving up
 MARGIN = 2.0            # --tol: the next N aims its predicted estimate at tol / MARGIN
+#: near the rounding level each estimate is at least this × the change one more Newton correction makes:
+#: that change is itself rounding noise (its size varied 2.4× between two implementations of the same
+#: residual; stress case Lp̄ = 1e-6, Γ̄ = 1e-8: true error 7.8e-9 against 2 × 3.8e-9)
+ROUNDING_SAFETY = 4.0
 #: quantities that need only u and u/R (their errors grow more slowly with N than the tails' N²)
 DISPLACEMENT_VALUES = frozenset({"u", "f", "strain_t", "max_stretch_t"})
 
@@ -517,7 +521,7 @@ class SpectralBackend(Backend):
         SAFETY · c_k r_k/(1 − r_k), r_k = (t_N/t_{N₀}) (N/N₀)^κ with t the fitted coefficient
         tails (errors fall like the tails times N^κ, the collocation error's own growth with
         N: κ = 1.5 for u, f, u/R and its maximum, 2 for the rest; fig3 measured ≤ 1.3 and
-        1.6–2.4). Rounding floors every estimate (2 eps N², and near the rounding level the change
+        1.6–2.4). Rounding floors every estimate (2 eps N², and near the rounding level ROUNDING_SAFETY × the change
         one more Newton correction makes). If the estimate misses tol, N grows from the finer
         solve's decay; if the changes stop shrinking (rounding plateau) or N passes N_MAX, the
         solve fails loudly. Two answers at rounding level (no coefficient above rounding, e.g.
@@ -563,7 +567,7 @@ class SpectralBackend(Backend):
                 if est is not None and worst(est) <= tol:
                     if tol < 1e3 * eps * N ** 3 or resolved:                 # near the rounding level: measure it
                         rnd = self.rounding(sol, P)
-                        est = {k: max(v, 2.0 * rnd.get(k, 0.0)) for k, v in est.items()}
+                        est = {k: max(v, ROUNDING_SAFETY * rnd.get(k, 0.0)) for k, v in est.items()}
                     if worst(est) <= tol:
                         sol.error_estimate = estimate_record(
                             est, "geometric remainder of the change from the coarser N (decay fitted to the "

@@ -34,6 +34,9 @@ class LesionAnswers(Section):
                          "paper": {"backends": ("axisym",), "d": (0.0, 0.3, 0.6), "maps": (0.0, 0.3, 0.6)}}}
 
     def leave_out(self, ctx):
+        import importlib.util
+        if importlib.util.find_spec("gmsh") is None:
+            return "lesion meshes need gmsh, an optional dependency: pip install 'edema-verify[mesh]'"
         if ctx.paper:
             return None
         g = getattr(ctx.scene, "geometry", "radial")

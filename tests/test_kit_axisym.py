@@ -68,11 +68,10 @@ def test_broken_copies_are_caught_by_a_named_check(cls, check, words):
     assert r.status == "failed" and words in r.reason, (cls, r)
 
 
-def test_a_finite_strain_plug_in_is_graded_and_a_broken_one_fails():
-    """A plug-in that serves finite-strain lesion scenes only: the honest one agrees with spectral at
-    d = 0 within the estimates; one with the neo-Hookean μ̄ doubled fails the same check by name."""
-    r = run("broken_axisym:FiniteOnly", "agrees_with_spectral")
-    assert r.status == "passed" and "within its estimate of spectral" in r.reason, r
+def test_a_broken_finite_strain_plug_in_fails_by_name():
+    """A plug-in that serves finite-strain lesion scenes only, with the neo-Hookean μ̄ doubled, fails
+    agrees_with_spectral at d = 0 by name (the honest copy passing the whole kit:
+    test_finite_strain_plug_in_kit_line, slow)."""
     r = run("broken_axisym:FiniteShearDoubled", "agrees_with_spectral")
     assert r.status == "failed" and "differs from spectral" in r.reason and "finite" in r.reason, r
 

@@ -68,10 +68,12 @@ def test_other_arguments_in_the_same_folder_are_refused(tmp_path, capsys):
     assert main(["map", *small, "--out", str(junk)]) == 2
 
 
+@pytest.mark.slow
 def test_kill_and_resume_loses_no_finished_point(tmp_path):
     """SIGKILL the map (and its worker processes) mid-run, start it again with the same
     arguments: it skips the chunks already on disk and ends with every point exactly once,
-    the same values as an uninterrupted run."""
+    the same values as an uninterrupted run (about 10 s; slow: resuming from the chunks on disk
+    is also tested by test_map_csv_contract_figures_netcdf_and_resume)."""
     grid = ["--gamma", "1e-2:1e2:12", "--Lp-damaged", "1e-1:1e3:6", "--R-damage", "0.2,0.4"]
     cmd = [sys.executable, "-m", "edema_verify.cli", "map", *grid, "--workers", "2"]
     out = tmp_path / "killed"

@@ -12,7 +12,7 @@ class Convergence(Section):
     needs = "backends with a declared order (a manufactured case is built on the scene's layering)"
     cost = (6.0, 10.0)
     #: the manufactured cases of the paper report (None: every case; ``edema-verify convergence`` runs them all)
-    sizes = {"quick": {"cases": ("finite-smooth", "small-smooth", "dynamic-robin-jump")},
+    sizes = {"quick": {"cases": ("finite-smooth", "small-smooth")},
              "default": {"cases": ("finite-smooth", "finite-jump", "small-smooth", "small-jump", "dynamic-robin-jump")}}
 
     def build(self, ctx):

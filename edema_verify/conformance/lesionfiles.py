@@ -443,7 +443,7 @@ def _scales(ref):
 
 def grade_lesion(path, scene, solver, entries, tol):
     """The :func:`~.resultfiles.grade` record of a lesion result file (module docstring)."""
-    from ..norms import fit_order, scalar_scale
+    from ..norms import scalar_scale
     from .lesion import MAXIMA, exact_lesion, reference_bars
     _check_gradable(scene, path, tol)
     if scene.kinematics != "small":
@@ -478,15 +478,8 @@ def grade_lesion(path, scene, solver, entries, tol):
 
 def _record(path, solver, scene, entries, rows, what, tol, **more):
     """The grade record: verdict on the finest resolution, observed orders across resolutions."""
-    from ..norms import fit_order
-    finest = max(e["resolution"] for e in entries)
-    fails = [r for r in rows if r["resolution"] == finest and not r["passed"]]
-    orders = {}
-    if len(entries) >= 2:
-        for k in entries[-1]["fields"]:
-            pts = [(r["resolution"], r["error"]) for r in rows if r["field"] == k and r["error"] > 1e-13]
-            if len(pts) >= 2:
-                orders[k] = -fit_order([p[0] for p in pts], [p[1] for p in pts])
+    from .resultfiles import verdict
+    finest, fails, orders = verdict(entries, rows)
     where = lambda r: (" at (" + ", ".join(r["at"]) + ") = (" + ", ".join(f"{v:g}" for v in r["at"].values()) + ")"
                        if r["at"] else "")
     return {"file": path, "solver": solver, "scene": scene.params(), "reference": what, "tol": tol,

@@ -376,7 +376,7 @@ def grade(path, tol=1e-6):
     """Grade a result file: per resolution and field the relative max error against a certified
     reference and where it is largest; ``passed`` when every field of the finest resolution is
     within ``tol``; ``orders``: the fitted order per field when several resolutions are given."""
-    from ..norms import field_scale, fit_order
+    from ..norms import field_scale
     scene, solver, entries = load_result(path)
     if getattr(scene, "lesions", None) is not None:          # points (ρ, z) or (x, y, z): lesionfiles.py
         from .lesionfiles import grade_lesion
@@ -402,6 +402,16 @@ def grade(path, tol=1e-6):
                 where["t"] = float(e["t"][idx[0]])
             rows.append({"resolution": e["resolution"], "field": k, "error": float(err[idx]), "at": where,
                          "reference_error": float(est.get(k, 0.0)), "passed": bool(err[idx] <= tol)})
+    finest, fails, orders = verdict(entries, rows)
+    return {"file": path, "solver": solver, "scene": scene.params(), "reference": what, "tol": tol,
+            "finest": finest, "rows": rows, "orders": orders, "passed": not fails,
+            "failing": [f"{r['field']} at R = {r['at']['R']:g}" + (f", t = {r['at']['t']:g}" if "t" in r["at"] else "")
+                        + f" (error {r['error']:.2e} > tol {tol:g})" for r in fails]}
+
+
+def verdict(entries, rows):
+    """(finest resolution, its failing rows, observed order per field across the resolutions) of graded rows."""
+    from ..norms import fit_order
     finest = max(e["resolution"] for e in entries)
     fails = [r for r in rows if r["resolution"] == finest and not r["passed"]]
     orders = {}
@@ -410,10 +420,7 @@ def grade(path, tol=1e-6):
             pts = [(r["resolution"], r["error"]) for r in rows if r["field"] == k and r["error"] > 1e-13]
             if len(pts) >= 2:
                 orders[k] = -fit_order([p[0] for p in pts], [p[1] for p in pts])
-    return {"file": path, "solver": solver, "scene": scene.params(), "reference": what, "tol": tol,
-            "finest": finest, "rows": rows, "orders": orders, "passed": not fails,
-            "failing": [f"{r['field']} at R = {r['at']['R']:g}" + (f", t = {r['at']['t']:g}" if "t" in r["at"] else "")
-                        + f" (error {r['error']:.2e} > tol {tol:g})" for r in fails]}
+    return finest, fails, orders
 
 
 def grade_markdown(g) -> str:

@@ -43,6 +43,8 @@ def register(sub):
     s.add_argument("--mesh", help="a gmsh mesh (.msh) in place of the scene file's (its [regions] name the volumes)")
     s.add_argument("--vtu", metavar="DIR", help="3-D answers: write DIR/<scene>.vtu (every field, for ParaView) and "
                                                 "PNG slices through each lesion centre")
+    s.add_argument("--xdmf", action="store_true", help="with --vtu: also DIR/<scene>.xdmf and its .h5 (the same "
+                                                       "fields; needs h5py, in the mesh extra)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=_solve)
     r = _verb(sub, "report", "paper figures, comparisons, work-precision, claims verdicts", _report,
@@ -370,9 +372,9 @@ def _map_summary(args, summary):
     return 0
 
 
-def _write_vtu(sol, out, label):
-    """DIR/<label>.vtu and a PNG slice through each lesion centre (x = const); single files
-    replaced atomically, DIR created if missing, nothing else touched."""
+def _write_vtu(sol, out, label, xdmf=False):
+    """DIR/<label>.vtu (and with ``xdmf`` DIR/<label>.xdmf + .h5) and a PNG slice through each lesion
+    centre (x = const); single files replaced atomically, DIR created if missing, nothing else touched."""
     import os
     import re
     from . import vtkout
@@ -381,6 +383,8 @@ def _write_vtu(sol, out, label):
     os.makedirs(out, exist_ok=True)
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", label) or "answer"
     files = [vtkout.write_vtu(sol, os.path.join(out, f"{stem}.vtu"))]
+    if xdmf:
+        files += [vtkout.write_vtu(sol, os.path.join(out, f"{stem}.xdmf")), os.path.join(out, f"{stem}.h5")]
     centres = [L.centre for L in sol.scene.lesions] or [(0.0, 0.0, 0.0)]
     for i, c in enumerate(centres):
         files.append(vtkout.slice_png(sol, os.path.join(out, f"{stem}_slice{i}.png"), point=c, normal=(1, 0, 0)))
@@ -404,7 +408,7 @@ def _solve_lesion(args, spec, units) -> int:
     wall = time.perf_counter() - t0
     rec = lesion_record(sol, spec.label, args.backend, at, wall, units=units)
     if args.vtu:
-        rec["files"] = _write_vtu(sol, args.vtu, spec.label)
+        rec["files"] = _write_vtu(sol, args.vtu, spec.label, xdmf=args.xdmf)
     if args.json:
         print(json.dumps(rec))
         return 0
@@ -441,6 +445,8 @@ def _solve(args) -> int:
         from .scenefile import with_mesh
         spec = with_mesh(spec, args.mesh)
     scene = spec.scene
+    if args.xdmf and not args.vtu:
+        raise ValidationError("--xdmf writes beside --vtu DIR: give --vtu DIR too")
     if args.vtu and getattr(scene, "geometry", "radial") != "3d":
         raise ValidationError("--vtu needs a 3-D answer (a 3-D lesion or mesh scene, backend fem3d or fem3d-p1)")
     if args.n is not None and args.n < 1:

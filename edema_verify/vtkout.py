@@ -5,25 +5,28 @@
   derived quantity of :func:`edema_verify.physics3d.derived` (J, strains, stretches, stresses,
   compressive stresses along e_r, e_θ, e_φ, the principal stretch and compressive stress; the
   radial displacement u·e_r as ``u_radial``), plus the region tag as cell data. The format follows
-  the suffix (``.vtu``, ``.xdmf`` (XML data; meshio's XDMF writer needs h5py), anything meshio writes). meshio is an optional dependency
-  (``pip install edema-verify[mesh]``), imported here only.
+  the suffix: ``.vtu``; ``.xdmf`` (the XML file and its ``.h5`` heavy data beside it, as ParaView
+  reads them; meshio's XDMF writer needs h5py); anything else meshio writes. meshio and h5py are
+  optional dependencies (``pip install edema-verify[mesh]``), imported here only.
 * :func:`slice_png` — fields on a plane (e.g. through the lesion centres), sampled on a grid inside
   the ball and drawn with matplotlib, lesion outlines in white, the healthy-tissue maxima marked.
 
-Every file is written to a temporary sibling and renamed into place (:func:`atomic_file`), so
+Every file is written to a temporary sibling and renamed into place (:func:`atomic_file`; the
+XDMF pair in a temporary sibling folder, the ``.h5`` moved before the ``.xdmf`` that names it), so
 nothing half-written is left on disk.
 """
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 
 import numpy as np
 
 from .errors import Unsupported, ValidationError
 
-__all__ = ["atomic_file", "point_fields", "write_vtu", "read_vtu", "slice_png", "plane_grid"]
+__all__ = ["atomic_file", "atomic_pair", "point_fields", "write_vtu", "read_vtu", "slice_png", "plane_grid"]
 
 
 @contextlib.contextmanager
@@ -89,16 +92,37 @@ def write_vtu(sol, path) -> str:
     region = np.asarray(sol.mesh.region, dtype=np.int32)
     m = meshio.Mesh(pts, [(kind, cells.astype(np.int64))], point_data=data, cell_data={"region": [region]},
                     field_data={nm: np.array([i, 3]) for i, nm in enumerate(sol.mesh.region_names)})
-    opts = {}
     if str(path).lower().endswith((".xdmf", ".xmf")):
-        try:                                   # meshio's XDMF writer imports h5py even for XML data
+        try:
             import h5py  # noqa: F401
         except ImportError:
-            raise Unsupported("XDMF output needs h5py (pip install h5py); write .vtu instead") from None
-        opts = {"data_format": "XML"}
+            raise Unsupported("XDMF output needs h5py (pip install edema-verify[mesh]); write .vtu instead") from None
+        with atomic_pair(path, ".h5") as tmp:
+            m.write(tmp)                       # meshio: tmp and tmp with suffix .h5 (named in the XML)
+        return os.path.abspath(path)
     with atomic_file(path) as tmp:
-        m.write(tmp, **opts)
+        m.write(tmp)
     return os.path.abspath(path)
+
+
+@contextlib.contextmanager
+def atomic_pair(path, companion):
+    """A file name with ``path``'s own name in a temporary sibling folder; when the block ends
+    without an exception, the companion (same stem, suffix ``companion``) and then the file are
+    renamed into place; the folder is removed either way."""
+    path = os.path.abspath(os.fspath(path))
+    parent = os.path.dirname(path)
+    os.makedirs(parent, exist_ok=True)
+    tmpdir = tempfile.mkdtemp(prefix=".edema-", dir=parent)
+    try:
+        tmp = os.path.join(tmpdir, os.path.basename(path))
+        yield tmp
+        side = os.path.splitext(tmp)[0] + companion
+        if os.path.exists(side):
+            os.replace(side, os.path.splitext(path)[0] + companion)
+        os.replace(tmp, path)
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
 
 
 def read_vtu(path):

@@ -382,7 +382,11 @@ def test_vtu_round_trip_and_slice_png(tmp_path, two_lesions_p2):
             vtkout.write_vtu(s, str(tmp_path / "sol.xdmf"))
     else:
         x = vtkout.read_vtu(vtkout.write_vtu(s, str(tmp_path / "sol.xdmf")))
+        assert (tmp_path / "sol.h5").exists() and x.cells[0].type == "tetra10"
+        assert set(x.point_data) == set(m.point_data)
         np.testing.assert_allclose(x.point_data["p"], s.xp)
+        np.testing.assert_allclose(x.point_data["u"], s.xu.reshape(-1, 3))
+        np.testing.assert_array_equal(x.cell_data["region"][0], m.cell_data["region"][0])
     png = vtkout.slice_png(s, str(tmp_path / "slice.png"), fields=("p", "principal_stretch"), n=61)
     with open(png, "rb") as fh:
         assert fh.read(8) == b"\x89PNG\r\n\x1a\n"

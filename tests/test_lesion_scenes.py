@@ -191,13 +191,21 @@ def test_a_users_mesh_scene_solves_writes_paraview_files_and_is_checked(tmp_path
     assert spec.scene.mesh == str(tmp_path / "ball.msh") and spec.scene.regions == (("tissue", 0.1), ("lesion", 10.0))
     assert spec.scene.geometry == "3d"
     out = tmp_path / "vtu"
-    rc, o, err = run(capsys, "solve", "--scene-file", p, "--backend", "fem3d-p1", "--n", "2", "--vtu", out, "--json")
+    rc, o, err = run(capsys, "solve", "--scene-file", p, "--backend", "fem3d-p1", "--n", "2", "--vtu", out, "--xdmf",
+                     "--json")
     assert rc == 0, err
     d = json.loads(o)
-    assert [os.path.basename(f) for f in d["files"]] == ["s.vtu", "s_slice0.png"]
+    assert [os.path.basename(f) for f in d["files"]] == ["s.vtu", "s.xdmf", "s.h5", "s_slice0.png"]
+    assert sorted(os.listdir(out)) == ["s.h5", "s.vtu", "s.xdmf", "s_slice0.png"]         # no temporary left
     import meshio
     m = meshio.read(out / "s.vtu")
     assert {"p", "u"} <= set(m.point_data) and m.points.shape[1] == 3
+    x = meshio.read(out / "s.xdmf")                      # the XML names the .h5 beside it, as ParaView reads it
+    assert set(x.point_data) == set(m.point_data)
+    for k in m.point_data:
+        np.testing.assert_array_equal(x.point_data[k], m.point_data[k])
+    rc, _, err = run(capsys, "solve", "--scene-file", p, "--backend", "fem3d-p1", "--n", "2", "--xdmf")
+    assert rc == 2 and "--xdmf writes beside --vtu DIR" in err
     assert len(d["at"]["x"]) == 21 and all(0 < v < 1.0 for v in d["at"]["p"])       # p ≤ Ȳ at every point
     rc, _, err = run(capsys, "solve", "--scene-file", p, "--backend", "fem3d-p1", "--n", "2", "--mesh", tmp_path / "no.msh")
     assert rc == 2 and "no such file" in err

@@ -73,17 +73,15 @@ def assemble_matrix(test: Local, trial: Local, tau, D, w):
     return K.tocsr()
 
 
-def gram(S, w, sl):
-    """The weighted Gram blocks of local functions on the elements ``sl``: M (nc, K, nloc, K, nloc) with
-    M[e, k, i, l, j] = Σ_q w_eq S_k[i, e, q] S_l[j, e, q], for ``S`` (K, nloc, nel, nq) (K pointwise maps
-    of each local basis function, e.g. ∂ρφ, ∂zφ, φ/ρ, φ) and positive weights ``w`` (nel, nq): one
-    batched matrix product per chunk. The element matrices of every constant-coefficient bilinear
-    form of these maps are linear combinations of its blocks."""
-    K, nloc, _, nq = S.shape
-    A = S[:, :, sl, :] * np.sqrt(w[sl])[None, None]                           # (K, nloc, nc, nq)
-    A = A.transpose(2, 0, 1, 3).reshape(-1, K * nloc, nq)
-    M = np.matmul(A, A.transpose(0, 2, 1))
-    return M.reshape(-1, K, nloc, K, nloc)
+def gram(A):
+    """The weighted Gram blocks of local functions on a chunk of elements: M (nc, K, nloc, K, nloc)
+    with M[e, k, i, l, j] = Σ_q A[e, k, i, q] A[e, l, j, q], for ``A`` (nc, K, nloc, nq) holding K
+    pointwise maps of each local basis function (e.g. ∂ρφ, ∂zφ, φ/ρ, φ) times √w at the quadrature
+    points: one batched matrix product. The element matrices of every constant-coefficient
+    bilinear form of these maps are linear combinations of its blocks."""
+    nc, K, nloc, nq = A.shape
+    A = A.reshape(nc, K * nloc, nq)
+    return np.matmul(A, A.transpose(0, 2, 1)).reshape(nc, K, nloc, K, nloc)
 
 
 class Pattern:

@@ -83,6 +83,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 import time
 
 import numpy as np
@@ -112,6 +113,7 @@ AUTO_DIRECT = 15_000     # unknowns per block above which "auto" switches to mul
 AUTO_DIRECT_BY_DEGREE = {1: AUTO_DIRECT, 2: AUTO_DIRECT, 3: 100_000, 4: 300_000}
 SOLVERS = ("auto", "direct", "mg", "amg")
 CG_RTOL = 1e-13        # relative residual (2-norm) of the iterative solves
+PREFETCH_MIN = 20_000  # unknowns from which a solve builds its gradient recovery in a background thread
 _PACK = (np.array([0, 0, 1, 1, 2]), np.array([0, 1, 0, 1, 2]))
 
 
@@ -203,6 +205,27 @@ def _parents(scene, mesh):
         out.append(par)
         m = par
     return out
+
+
+class Background:
+    """``f(*args)`` computed in a daemon thread; :meth:`result` waits for it and re-raises its error."""
+
+    def __init__(self, f, *args):
+        self._out, self._exc = None, None
+        self._thread = threading.Thread(target=self._run, args=(f, args), daemon=True)
+        self._thread.start()
+
+    def _run(self, f, args):
+        try:
+            self._out = f(*args)
+        except BaseException as exc:          # handed to the caller of result()
+            self._exc = exc
+
+    def result(self):
+        self._thread.join()
+        if self._exc is not None:
+            raise self._exc
+        return self._out
 
 
 class MeridianSystem:
@@ -464,13 +487,18 @@ class MeridianSystem:
         bw = self.b[..., :2] * self.w[..., None]
         for a in range(0, nel, CHUNK):
             sl = slice(a, min(a + CHUNK, nel))
-            V = np.stack([loc.value[i][sl] for i in range(nl)])                         # (nl, nc, nq)
-            S = np.stack([np.stack([loc.grad[i][0][sl] for i in range(nl)]),
-                          np.stack([loc.grad[i][1][sl] for i in range(nl)]), V / self.rho[None, sl], V])
-            M = gram(S, self.w[sl], slice(None))                                          # (nc, 4, nl, 4, nl)
-            del S
-            ML = np.einsum("ieq,jeq,eq->eij", V, V, self.Lp[sl] * self.w[sl])
-            Lpp[sl] = M[:, 0, :, 0] + M[:, 1, :, 1] + ML
+            sw, rho = np.sqrt(self.w[sl]), self.rho[sl]
+            A = np.empty((sw.shape[0], 4, nl, sw.shape[1]))                              # the maps × √w
+            for i in range(nl):
+                A[:, 0, i] = loc.grad[i][0][sl] * sw
+                A[:, 1, i] = loc.grad[i][1][sl] * sw
+                A[:, 3, i] = loc.value[i][sl] * sw
+                A[:, 2, i] = A[:, 3, i] / rho
+            M = gram(A)                                                                   # (nc, 4, nl, 4, nl)
+            V = A[:, 3] / sw[:, None]                                                     # φ (nc, nl, nq)
+            del A
+            # Lp is constant in each element (one value per region): its mass block is Lp × ∫ φ_i φ_j ρ
+            Lpp[sl] = M[:, 0, :, 0] + M[:, 1, :, 1] + self.Lp[sl, :1, None] * M[:, 3, :, 3]
             Kuu, Kup = Luu[sl], Lup[sl, :, :, :, 0]
             for c in (0, 1):
                 for k, mk in enumerate(slot[c]):
@@ -482,8 +510,8 @@ class MeridianSystem:
                             if ml is not None and C[mk, ml] != 0.0:
                                 Kuu[:, :, c, :, d] += C[mk, ml] * M[:, k, :, l]
             del M
-            fp += np.bincount(dofs[sl].T.ravel(), np.einsum("ieq,eq->ie", V, src[sl]).ravel(), minlength=nd)
-            fb = np.einsum("ieq,eqc->eic", V, bw[sl])                                     # (nc, nl, 2)
+            fp += np.bincount(dofs[sl].ravel(), np.einsum("eiq,eq->ei", V, src[sl]).ravel(), minlength=nd)
+            fb = np.einsum("eiq,eqc->eic", V, bw[sl])                                     # (nc, nl, 2)
             fu += np.bincount(vd[sl].ravel(), fb.reshape(-1, 2 * nl).ravel(), minlength=2 * nd)
         pat = Pattern(dofs, nd)
         Kpp, Kuu, Kup = pat.matrix(Lpp), pat.matrix(Luu), pat.matrix(Lup)
@@ -551,6 +579,21 @@ class MeridianSystem:
             out.append(sp.csr_matrix(P[free][:, cfree]))
             free = cfree
         return out
+
+    def prefetch_recovery(self):
+        """Start building the gradient recovery of this mesh (it does not depend on the answer) in a
+        background thread, so that it overlaps the linear solves (SuperLU and numpy release the GIL)."""
+        if "_recovery_job" not in self.__dict__:
+            from .recovery import PatchRecovery
+            self._recovery_job = Background(PatchRecovery, self.mesh, self.bp, self.degree)
+
+    def patch_recovery(self):
+        """The :class:`~.recovery.PatchRecovery` of this mesh (the prefetched one, if started)."""
+        job = self.__dict__.pop("_recovery_job", None)
+        if job is not None:
+            return job.result()
+        from .recovery import PatchRecovery
+        return PatchRecovery(self.mesh, self.bp, self.degree)
 
     def _step(self, K, R, x, I, solver, near_null=None, ncomp=1):
         """x + δ with K_II δ_I = −R_I (δ = 0 on the Dirichlet dofs)."""
@@ -700,11 +743,10 @@ class AxisymSolution:
     def _recovery(self):
         """Recovered nodal gradients (backends/recovery.py) of p, u_ρ, u_z and the nodal hoop strain."""
         if self._rec is None:
-            from .recovery import PatchRecovery
             sy = self.system
             R = sy.__dict__.get("_patch_recovery")
             if R is None:
-                R = sy._patch_recovery = PatchRecovery(self.mesh, sy.bp, self.degree)
+                R = sy._patch_recovery = sy.patch_recovery()
             ur = self.xu[0::2]
             g = {"p": R.nodal(self.xp, +1), "u_rho": R.nodal(ur, -1), "u_z": R.nodal(self.xu[1::2], +1)}
             rho = np.asarray(sy.bp.doflocs[0])[R.node_dof]
@@ -721,24 +763,25 @@ class AxisymSolution:
     def _at(self, elem, ref):
         """Meridian values at reference points ``ref`` (2, k) of elements ``elem`` (k,)."""
         N, dN = _shape(self.degree, ref[0], ref[1])                       # (nl, k), (2, nl, k)
-        Ng, dNg = lagrange_shape(self._gdeg, ref[0], ref[1])
+        Ng, dNg = (N, dN) if self._gdeg == self.degree else lagrange_shape(self._gdeg, ref[0], ref[1])
         Xe = self._X6[:, :, elem]                                          # (2, nl geometry, k)
-        x = np.sum(Xe * Ng[None], axis=1)
-        Di, _ = inv2(map_jacobian(Xe, dNg))                                # ∂ξ_a/∂x_d as (a, d, k)
-        dphys = np.sum(Di[:, :, None] * dN[:, None], axis=0)              # (d, nl, k)
+        x = np.einsum("dlk,lk->dk", Xe, Ng)
         dofs = self._edofs[:, elem]                                        # (nl, k)
         vals = {"p": self.xp[dofs], "u_rho": self.xu[2 * dofs], "u_z": self.xu[2 * dofs + 1]}
         out = {"rho": x[0], "z": x[1]}
         for k, v in vals.items():
-            out[k] = np.sum(v * N, axis=0)
-            out["d" + k] = np.sum(dphys * v[None], axis=1)                # (∂ρ, ∂z)
+            out[k] = np.einsum("lk,lk->k", v, N)
         if self.recovered:
             R, g, hoop = self._recovery()
             nodes = R.element_nodes[:, elem]                                # (nl, k)
             for k in vals:
-                out["d" + k] = np.sum(g[k][:, nodes] * N[None], axis=1)
-            out["hoop"] = np.sum(hoop[nodes] * N, axis=0)
+                out["d" + k] = np.einsum("alk,lk->ak", g[k][:, nodes], N)
+            out["hoop"] = np.einsum("lk,lk->k", hoop[nodes], N)
             return out
+        Di, _ = inv2(map_jacobian(Xe, dNg))                                # ∂ξ_a/∂x_d as (a, d, k)
+        dphys = np.einsum("adk,alk->dlk", Di, dN)                          # (d, nl, k)
+        for k, v in vals.items():
+            out["d" + k] = np.einsum("dlk,lk->dk", dphys, v)              # (∂ρ, ∂z)
         rho = x[0]
         near = rho < physics.CENTRE
         hoop = out["u_rho"] / np.where(near, 1.0, rho)
@@ -1091,6 +1134,8 @@ class AxisymBackend(Backend):
         t0 = time.perf_counter()
         mesh = mesh_for(scene, n, level, self.lesion_cells)
         sysm = MeridianSystem(scene, mesh, self.degree, curved)
+        if sysm.N >= PREFETCH_MIN:
+            sysm.prefetch_recovery()
         t1 = time.perf_counter()
         if scene.kinematics == "small":
             xu, xp, info = sysm.solve_small(solver)

@@ -45,15 +45,30 @@ def _powers(k):
     return [(a, n - a) for n in range(k + 1) for a in range(n, -1, -1)]
 
 
+def _power_table(x, k):
+    """x^0 … x^k along a new last axis (repeated products)."""
+    out = np.empty(np.shape(x) + (k + 1,))
+    out[..., 0] = 1.0
+    for a in range(1, k + 1):
+        out[..., a] = out[..., a - 1] * x
+    return out
+
+
 def _vandermonde(xi, eta, powers):
-    return np.stack([xi ** a * eta ** b for a, b in powers], axis=-1)
+    """The monomials ξ^a η^b at (ξ, η): shape xi.shape + (ncoef,)."""
+    a, b = np.array(powers).T
+    k = int(max(a.max(), b.max()))
+    return _power_table(xi, k)[..., a] * _power_table(eta, k)[..., b]
 
 
 def _grad_monomials(xi, eta, powers):
     """(∂ξ, ∂η) of the monomials at (ξ, η): shape xi.shape + (2, ncoef)."""
-    dx = [a * xi ** (a - 1) * eta ** b if a else 0.0 * xi for a, b in powers]
-    dy = [b * xi ** a * eta ** (b - 1) if b else 0.0 * xi for a, b in powers]
-    return np.stack([np.stack(dx, -1), np.stack(dy, -1)], axis=-2)
+    a, b = np.array(powers).T
+    k = int(max(a.max(), b.max()))
+    px, py = _power_table(xi, k), _power_table(eta, k)
+    dx = a * px[..., np.maximum(a - 1, 0)] * py[..., b]
+    dy = b * px[..., a] * py[..., np.maximum(b - 1, 0)]
+    return np.stack([dx, dy], axis=-2)
 
 
 class PatchRecovery:

@@ -467,22 +467,36 @@ def locate(mesh: MeridianMesh, P, curved: bool = True, candidates: int = 8, degr
         todo = todo[~hit]
     if todo.size:                                           # curved candidates: Newton on the map
         E = cand[todo].ravel()
-        Xe = X6[:, :, E]
         tgt = np.repeat(P[:, todo], k, axis=1)
-        r = _barycentric(Xe[:, :3], tgt)
+        r = _barycentric(X6[:, :3, E], tgt)
+        # Newton only where the straight triangle is near (a curved element differs from it by its
+        # sagitta, a small fraction of its size); a point with no near candidate keeps them all
+        near = (_outside(r) <= NEWTON_REACH).reshape(-1, k)
+        near[~near.any(axis=1)] = True
+        live = np.flatnonzero(near.ravel())
+        Xe, t, rl = X6[:, :, E[live]], tgt[:, live], r[:, live]
         for _ in range(10):
-            N, dN = lagrange_shape(gk, r[0], r[1])
-            x = np.sum(Xe * N[None], axis=1)
+            N, dN = lagrange_shape(gk, rl[0], rl[1])
+            x = np.einsum("dlk,lk->dk", Xe, N)
             Di, _ = inv2(map_jacobian(Xe, dN))
-            step = np.sum(Di * (tgt - x)[None], axis=1)
-            r = r + step
+            step = np.einsum("adk,dk->ak", Di, t - x)
+            rl = rl + step
             if np.max(np.abs(step)) < 1e-15:
                 break
-        outside = np.maximum.reduce([-r[0], -r[1], r[0] + r[1] - 1.0, np.zeros(r.shape[1])]).reshape(-1, k)
+        r[:, live] = rl
+        outside = np.where(near.ravel(), _outside(r), np.inf).reshape(-1, k)
         best = np.argmin(outside, axis=1)
         sel = np.arange(todo.size) * k + best
         elem[todo], ref[:, todo] = E[sel], r[:, sel]
     return elem, ref
+
+
+NEWTON_REACH = 0.5      # reference-coordinate distance of a point from a straight candidate worth a Newton solve
+
+
+def _outside(r):
+    """How far reference points (ξ, η) (2, k) lie outside the reference triangle (0 inside)."""
+    return np.maximum.reduce([-r[0], -r[1], r[0] + r[1] - 1.0, np.zeros(r.shape[1])])
 
 
 def _barycentric(V, P):

@@ -61,7 +61,9 @@ P_k interpolant of the nodal u_ρ/ρ (∂ρu_ρ on the axis). Values converge at
 derived fields (J, strains, stresses, the maxima) at 2 in the max norm for P1 and between 2 and
 3 for P2 (2 at the coarse mesh's vertices, where the Galerkin solution is not superclose), so
 ``--tol`` certifies at ``certify_order = 2`` for both, with a floor on the periphery maxima
-(:meth:`AxisymBackend._solve_tol`).
+(:meth:`AxisymBackend._solve_tol`; P2: only where the last ratio exceeds 2^(q+½), as for P3/P4, at
+``MAX_FLOOR_P2``).
+P2's values and outflow are trusted up to their own orders 3 and 4 (``quantity_orders``).
 
 **P3, P4** (measured against the exact off-centre reference, a = 0.25, d = 0.35, Γ̄ = 1, n = 2, levels
 0–3, tests/test_axisym_ho.py): L² orders of p and u 3.86–4.00 (P3) and 4.77–4.98 (P4) pairwise,
@@ -104,8 +106,12 @@ from .base import Backend
 __all__ = ["AxisymBackend", "MeridianSystem", "AxisymSolution", "solve_spd", "mesh_for"]
 
 FTOL = 1e-10           # backward error a verified linear solve must reach
-MAX_FLOOR = 1.0        # periphery maxima: estimate >= MAX_FLOOR x last difference (AxisymBackend._solve_tol)
+MAX_FLOOR = 1.0        # P1 periphery maxima: estimate >= MAX_FLOOR x last difference (AxisymBackend._solve_tol)
 MAX_FLOOR_HO = 0.5     # the same for P3/P4, where the last ratio exceeds 2^(q+1/2) (a crossing)
+#: the same for P2 where the last ratio exceeds 2^(q+1/2): the worst measured true error after such a
+#: ratio is 0.61 x the last difference (d = 0, Γ̄ = 1, below), so 0.8 bounds it with a margin of 1.3;
+#: at 1.0 a maximum past a crossing was estimated at 10.5 x its true error (finite, d = 0.6, tol 3e-3)
+MAX_FLOOR_P2 = 0.8
 AUTO_DIRECT = 15_000     # unknowns per block above which "auto" switches to multigrid CG (measured crossover)
 #: the same for the elasticity block per degree: P3/P4 rows are denser (Gauss–Seidel sweeps cost more, CG needs
 #: more of them), SuperLU wins longer (measured at 1.5e5 P4 unknowns: 2.0 s against 3.7 s; the pressure block
@@ -1064,6 +1070,11 @@ class AxisymBackend(Backend):
         # P3, P4 (one lesion a = 0.2, d = 0.3, levels 0–3): every quantity's ratio per halving 10–27
         # (P3) and 13–33 (P4) once asymptotic, so 3.5 and 4 (module docstring, tests/test_axisym_ho.py)
         self.certify_order = {1: 1.5, 2: 2.0, 3: 3.5, 4: 4.5}[degree]
+        # P2: the values p, u, f = |X + u| converge at k + 1 = 3 and the outflow (a boundary integral of
+        # p, equal to a volume integral by the balance) at 2k = 4, so Richardson trusts their ratios that
+        # far (finite strain, a = 0.2, d = 0, 0.3, 0.6: observed 5.7–7.9 and 15.8–16.6 per halving, where
+        # the cap of 4 put their estimates at 3–7.4× the true error against axisym-p4)
+        self.quantity_orders = {"p": 3.0, "u": 3.0, "f": 3.0, "outflow": 4.0} if degree == 2 else {}
         self.refinement = (4, range(0, 5)) if degree <= 2 else (2, range(0, 4))
         # level-0 cells per lesion radius at its circle (meshing.coarse_mesh); P3/P4: the error sits at
         # the lesion (n = 2 and n = 5 give the same errors at a/3), so a finer circle and a coarse ball
@@ -1072,14 +1083,20 @@ class AxisymBackend(Backend):
         if degree > 2:
             self.tol_n, self.max_level = 2, 4      # P4 level 4 at n = 2: 1.1e6 unknowns
 
+    @property
+    def _crossing_floor(self) -> float:
+        return MAX_FLOOR_P2 if self.degree == 2 else MAX_FLOOR_HO
+
     def _solve_tol(self, scene, tol, times=None, **options):
         """``--tol`` by :func:`edema_verify.certify.certify_steady` on nested levels at
         ``certify_order`` = 2 (module docstring), finite-strain levels warm-started from the level
         below, with one more rule for the periphery maxima: each is estimated at least
-        ``MAX_FLOOR`` × |Q_ℓ − Q_{ℓ−1}| (its last difference). A maximum is a field value at a point
+        ``MAX_FLOOR`` × |Q_ℓ − Q_{ℓ−1}| (its last difference; P2, P3, P4 only where the last ratio
+        exceeds 2^(q+½) or is unknown, at ``MAX_FLOOR_P2`` and ``MAX_FLOOR_HO``). A maximum is a field value at a point
         that moves from level to level, and it converges less regularly than the fields (d = 0,
         Γ̄ = 1, P2: max_stretch_r differences 2.6e-4, 2.6e-4, 3.6e-5, 4.1e-6, then a true error of
-        2.5e-6 = 0.61 × the last difference, which Richardson alone put at 2.3e-6). When the floor
+        2.5e-6 = 0.61 × the last difference, which Richardson alone put at 2.3e-6: its last ratio, 8.8,
+        is above 2^2.5). When the floor
         exceeds tol the certification reruns at a tighter target (solved levels are reused)."""
         from edema_verify.certify import certify_steady
         from edema_verify.quantities import estimated, probe, relative_differences, steady_quantities, worst
@@ -1094,7 +1111,7 @@ class AxisymBackend(Backend):
         target = tol
         for _ in range(6):
             sol = certify_steady(self, scene, target, level, n0=self.tol_n, order=self.richardson_order(),
-                                 max_level=self.max_level)
+                                 max_level=self.max_level, quantity_orders=self.quantity_orders)
             n_, l_ = sol.resolution["n"], sol.resolution["level"]
             prev, prev2 = done.get((n_, l_ - 1)), done.get((n_, l_ - 2))
             est = sol.error_estimate
@@ -1102,22 +1119,23 @@ class AxisymBackend(Backend):
                 P = probe(prev)
                 d = relative_differences(steady_quantities(prev, P), steady_quantities(sol, P))
                 r = {}
-                if self.degree > 2 and prev2 is not None:
+                if self.degree > 1 and prev2 is not None:
                     P2_ = probe(prev2)
                     d0 = relative_differences(steady_quantities(prev2, P2_), steady_quantities(prev, P2_))
                     r = {k: d0[k] / d[k] if d[k] > 0 else math.inf for k in AxisymSolution.PERIPHERY}
                 for k in AxisymSolution.PERIPHERY:
-                    # P3/P4: a floor only where the last ratio is implausibly fast (> 2^(q+½): a crossing,
-                    # the difference says little about the finer error), there ½ × the last difference
-                    if self.degree <= 2:
+                    # P2–P4: a floor only where the last ratio is implausibly fast (> 2^(q+½): a crossing,
+                    # the difference says little about the finer error) or unknown, there MAX_FLOOR_P2 (P2)
+                    # or MAX_FLOOR_HO (P3/P4) × the last difference; P1 always, MAX_FLOOR
+                    if self.degree == 1:
                         est[k] = max(est[k], MAX_FLOOR * d[k])
                     elif r.get(k, math.inf) > 2.0 ** (self.certify_order + 0.5):
-                        est[k] = max(est[k], MAX_FLOOR_HO * d[k])
+                        est[k] = max(est[k], self._crossing_floor * d[k])
             est["relative"] = worst(estimated(est))
             if est["relative"] <= tol:
                 est["method"] += (f"; periphery maxima at least {MAX_FLOOR:g} x their last difference"
-                                  if self.degree <= 2 else f"; periphery maxima at least {MAX_FLOOR_HO:g} x their "
-                                  f"last difference where its ratio exceeds 2^(q+1/2)")
+                                  if self.degree == 1 else f"; periphery maxima at least {self._crossing_floor:g} x "
+                                  f"their last difference where its ratio exceeds 2^(q+1/2)")
                 est["details"]["target"] = target
                 sol.setup_time = sum(s.setup_time for s in done.values())
                 sol.solve_time = time.perf_counter() - t0 - sol.setup_time

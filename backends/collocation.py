@@ -22,7 +22,12 @@ et(1) = u_outer and z(1) + ĉ Γ (p − p_outer) = 0 (Γ = ∞: p(1) = p_outer).
 ``--tol`` drives solve_bvp's tol (bc_tol = tol/100); the error of the adapted
 solution in every reported quantity is then estimated by re-solving on the
 bisected mesh without adaptation (order 4: err ≈ 16/15 · difference) and tol is
-re-aimed until the estimate meets the target. ``--n`` fixes the mesh (n intervals
+re-aimed until the estimate meets the target. The bisected solve is a Newton on
+the same collocation equations warm-started from the adapted answer (one or two
+steps; converged to a step ≤ 1e-12, then the collocation defect and boundary
+residual are checked as for any fixed mesh), its Jacobian factorised as a banded
+matrix in physical order (LAPACK gbtrf) instead of SuperLU on solve_bvp's stacked
+layers. ``--n`` fixes the mesh (n intervals
 per layer). Both Jacobians are exact: ``fun_jac`` analytic (chain rule through
 the physics core's derivatives), ``bc_jac`` by complex step; solve_bvp's default
 forward differences cost 4·(layers) extra evaluations per Jacobian and limit the
@@ -61,6 +66,9 @@ class _Problem:
         S = np.zeros((4 * self.nl, 4 * self.nl))
         S[3, 3] = -2.0
         self.S = S
+        lay = np.array(self.L, dtype=float).reshape(-1, 3)
+        self._A, self._W, self._Lp = lay[:, :1], lay[:, 1:2] - lay[:, :1], lay[:, 2:3]     # (nl, 1) each
+        self._core = (np.arange(self.nl) == 0)[:, None]
         if scale is None:
             scale = np.ones(4)
             if not scene.forced:
@@ -89,7 +97,9 @@ class _Problem:
         if s.forced:
             d_sig = d_sig - s.terms.b(R)
             d_z = d_z - s.terms.q(R, Lp)
-        if not core:
+        if isinstance(core, np.ndarray):          # layers stacked along axis 0: core marks the centre layer
+            d_z = d_z - 2.0 * z * inv * ~core
+        elif not core:
             d_z = d_z - 2.0 * z * inv
         return np.array([d_et, d_sig, dp, d_z])
 
@@ -122,7 +132,9 @@ class _Problem:
         jac[2, 0], jac[2, 1], jac[2, 3] = -z * m_e / (m * m), -z * m_s / (m * m), 1.0 / m
         L = Lp * (s.Y - p)
         jac[3, 0], jac[3, 1], jac[3, 2] = -L * J_e, -L * J_s, J * Lp
-        if not core:
+        if isinstance(core, np.ndarray):
+            jac[3, 3] = np.where(core, 0.0, -2.0 * inv)
+        elif not core:
             jac[3, 3] = -2.0 * inv
         return jac
 
@@ -132,6 +144,10 @@ class _Problem:
         if time.perf_counter() > self.deadline:
             raise _OutOfTime()
         Y = Yh * self.sc
+        if not self.s.forced:                     # every layer in one evaluation (rows: layer, columns: x)
+            m = np.size(x)
+            d = self.rhs(self._A + self._W * x, Y.reshape(self.nl, 4, m).transpose(1, 0, 2), self._Lp, self._core)
+            return (self._W * d).transpose(1, 0, 2).reshape(4 * self.nl, m) / self.sc
         out = np.empty_like(Y)
         for i, (a, c, Lp) in enumerate(self.L):
             w = c - a
@@ -144,6 +160,14 @@ class _Problem:
         n = Y.shape[0]
         out = np.zeros((n, n, x.size))
         sc = self.scale
+        if not self.s.forced:
+            m = np.size(x)
+            blk = self._W * self.rhs_jacobian(self._A + self._W * x, Y.reshape(self.nl, 4, m).transpose(1, 0, 2),
+                                              self._Lp, self._core)               # (4, 4, nl, m)
+            blk = blk * (sc[None, :, None, None] / sc[:, None, None, None])
+            for i in range(self.nl):
+                out[4 * i:4 * i + 4, 4 * i:4 * i + 4] = blk[:, :, i]
+            return out
         for i, (a, c, Lp) in enumerate(self.L):
             w = c - a
             blk = w * self.rhs_jacobian(a + w * x, Y[4 * i:4 * i + 4], Lp, core=(i == 0))
@@ -154,21 +178,22 @@ class _Problem:
         """(∂bc/∂ya, ∂bc/∂yb) in the scaled variables, by complex step (exact to rounding)."""
         n = ya_h.size
         h = 1e-200
-        out = []
-        for which in (0, 1):
-            Jm = np.empty((n, n))
-            for j in range(n):
-                a, b = ya_h.astype(complex), yb_h.astype(complex)
-                (a if which == 0 else b)[j] += 1j * h
-                Jm[:, j] = self._bc(a, b).imag / h
-            out.append(Jm)
-        return tuple(out)
+        # all 2n perturbations at once: column j perturbs ya[j] (j < n) or yb[j − n]
+        a = np.repeat(ya_h.astype(complex)[:, None], 2 * n, axis=1)
+        b = np.repeat(yb_h.astype(complex)[:, None], 2 * n, axis=1)
+        idx = np.arange(n)
+        a[idx, idx] += 1j * h
+        b[idx, n + idx] += 1j * h
+        Jm = self._bc(a, b).imag / h
+        return Jm[:, :n].copy(), Jm[:, n:].copy()
 
     def bc(self, ya_h, yb_h):
         return np.real(self._bc(ya_h, yb_h)).astype(float)
 
     def _bc(self, ya_h, yb_h):
-        ya, yb = ya_h * self.sc[:, 0], yb_h * self.sc[:, 0]
+        two = np.ndim(ya_h) == 2              # columns of states at once (bc_jac)
+        sc, scale = (self.sc, self.scale[:, None]) if two else (self.sc[:, 0], self.scale)
+        ya, yb = ya_h * sc, yb_h * sc
         ets, sigs, ps, zs = self.scale
         s = self.s
         kin = s.kinematics
@@ -176,7 +201,7 @@ class _Problem:
         Srr0, _ = physics.stresses(et0, et0, s.lam, s.mu, kin)
         res = [(sig0 - Srr0) / sigs, ya[3] / zs]
         for i in range(1, self.nl):
-            res.extend((ya[4 * i:4 * i + 4] - yb[4 * (i - 1):4 * i]) / self.scale)
+            res.extend((ya[4 * i:4 * i + 4] - yb[4 * (i - 1):4 * i]) / scale)
         et1, p1, z1 = yb[-4], yb[-2], yb[-1]
         fo = s.terms
         res.append((et1 - fo.u_outer) / ets)
@@ -198,7 +223,9 @@ class _Problem:
         if self.s.forced:
             return Y
         from edema_verify.exact import ExactSmallStrain
-        ex = ExactSmallStrain(self.s.replace(kinematics="small"), dtype=np.float64)    # a guess: float64 will do
+        ex = self.__dict__.get("_exact")
+        if ex is None:                            # a guess: float64 will do (built once per problem)
+            ex = self._exact = ExactSmallStrain(self.s.replace(kinematics="small"), dtype=np.float64)
         for i, (a, c, Lp) in enumerate(self.L):
             R = a + (c - a) * x
             Y[4 * i:4 * i + 4] = _to_state(ex.eval(R), R, self.s, "small")
@@ -259,6 +286,74 @@ class CollocationBackend(Backend):
             raise ConvergenceError(f"collocation: solve_bvp status {r.status}: {r.message} "
                                    f"(max rms residual {np.max(r.rms_residuals):.2e}, nodes {r.x.size})")
         return prob, r
+
+    def _fixed_newton(self, prob, x, y0h, clock, maxiter=6):
+        """The collocation equations of solve_bvp (the same Lobatto IIIA residual and global
+        Jacobian, scipy's own functions) on the fixed mesh ``x`` by Newton from the scaled
+        guess ``y0h``, without solve_bvp's mesh control and residual estimation (a warm start
+        near the discrete solution converges in one or two steps). Converged when the full
+        step is ≤ 1e-12 (1 + max|y|) in the scaled variables; a Jacobian is reused for the
+        simplified correction at the new iterate (as edema_verify.newton does). Returns a
+        result with solve_bvp's fields (x, y, sol, niter, status, message, rms_residuals);
+        raises ConvergenceError if it does not converge (the caller checks the collocation
+        defect and the boundary residual as for any fixed-mesh solve)."""
+        from scipy.integrate import _bvp
+        from types import SimpleNamespace
+        n, m = y0h.shape
+        S = prob.S
+        pinv = np.linalg.pinv
+        Bm = np.identity(n) - pinv(S) @ S
+        D = pinv(np.identity(n) - S)
+        fun, bc, fjac, bjac = _bvp.wrap_functions(prob.fun, prob.bc, prob.fun_jac, prob.bc_jac, 0, x[0], S, D,
+                                                  float)
+        h = np.diff(x)
+        p = np.empty(0)
+        col_fun, factor = _system(n, m, fun, bc, fjac, bjac, x, h, prob.nl)
+        y = np.array(y0h, dtype=float)
+        y[:, 0] = Bm @ y[:, 0]
+        prob.deadline = clock[1]
+
+        def residual(y):
+            col_res, y_mid, f, f_mid = col_fun(y, p)
+            bc_res = bc(y[:, 0], y[:, -1], p)
+            return np.hstack((col_res.ravel(order="F"), bc_res)), (y_mid, f, f_mid, bc_res)
+
+        try:
+            with np.errstate(all="ignore"):
+                res, parts = residual(y)
+                lu, it, step = None, 0, math.inf
+                for it in range(1, maxiter + 1):
+                    if lu is None:
+                        lu = factor(y, p, *parts)
+                    dy = lu.solve(res)[:m * n].reshape((n, m), order="F")
+                    if not np.all(np.isfinite(dy)):
+                        raise ConvergenceError("collocation: fixed-mesh Newton: non-finite step")
+                    step = float(np.max(np.abs(dy))) / (1.0 + float(np.max(np.abs(y))))
+                    y = y - dy
+                    y[:, 0] = Bm @ y[:, 0]
+                    res, parts = residual(y)
+                    if step <= 1e-12:
+                        break
+                    if step > 1e-6:
+                        lu = None                # far from the solution: a fresh Jacobian
+                else:
+                    raise ConvergenceError(f"collocation: fixed-mesh Newton did not converge in {maxiter} steps "
+                                           f"(last step {step:.1e})")
+        except _OutOfTime:
+            raise ConvergenceError(f"collocation: the time budget of {clock[0]:g} s is exhausted "
+                                   f"(fixed-mesh Newton on {m} nodes)") from None
+        except np.linalg.LinAlgError as exc:     # singular Jacobian
+            raise ConvergenceError(f"collocation: fixed-mesh Newton: {exc}") from None
+        f = parts[1]
+        r = SimpleNamespace(x=x, y=y, sol=_bvp.create_spline(y, f, x, h), niter=it, status=1,
+                            message="fixed-mesh Newton converged", step=step)
+        defect = prob.collocation_defect(r)
+        bcres = float(np.max(np.abs(prob.bc(y[:, 0], y[:, -1]))))
+        if not (defect < 1e-8 and bcres < 1e-10):
+            raise ConvergenceError(f"collocation: fixed-mesh Newton did not converge "
+                                   f"(collocation defect {defect:.2e}, bc residual {bcres:.2e})")
+        r.rms_residuals = np.array([defect])
+        return r
 
     def _solve_robust(self, scene, x, tol, max_nodes, fixed, clock, y0=None):
         """Direct solve from the small-strain guess; on failure, load continuation at a
@@ -375,7 +470,12 @@ class CollocationBackend(Backend):
                     prob, r, thetas = self._solve_robust(scene, x, bvp_tol, self.max_nodes, False, clock)
             adapted = self._solution(scene, prob, r, 0.0, 0.0, {}, {})
             xb = np.sort(np.concatenate([r.x, 0.5 * (r.x[:-1] + r.x[1:])]))
-            _, rb, _ = self._solve_robust(scene, xb, 1e-12, xb.size, True, clock, y0=prob.unscale(r.sol(xb)))
+            try:    # Newton on the bisected mesh from the adapted answer (one or two steps)
+                rb = self._fixed_newton(prob, xb, r.sol(xb), clock)
+            except ConvergenceError as exc:
+                if "time budget" in str(exc):
+                    raise
+                _, rb, _ = self._solve_robust(scene, xb, 1e-12, xb.size, True, clock, y0=prob.unscale(r.sol(xb)))
             fine = self._solution(scene, prob, rb, 0.0, 0.0, {}, {})
             P = probe(adapted)
             d = relative_differences(steady_quantities(adapted, P), steady_quantities(fine, P))
@@ -391,6 +491,83 @@ class CollocationBackend(Backend):
             bvp_tol = max(bvp_tol * max(0.01, min(0.5, 0.5 * tol / worst(est))), 1e-14)
         raise ConvergenceError(f"collocation: tolerance {tol:g} not met (last estimate {worst(est):.2e} "
                                f"with solve_bvp tol {bvp_tol:.1e})")
+
+
+def _system(n, m, fun, bc, fun_jac, bc_jac, x, h, nl):
+    """(col_fun, factor): scipy's collocation residual on the mesh x, and the banded LU of its
+    global Jacobian at (y, p, y_middle, f, f_middle, bc_res): the entries of
+    scipy.integrate._bvp.construct_global_jac (same formulas, same (i, j) pattern of
+    compute_jac_indices, k = 0), placed straight into band storage in the order of
+    :func:`_banded_order` (no sparse matrix is built)."""
+    from scipy.integrate import _bvp
+    x_middle = x[:-1] + 0.5 * h
+    i_jac, j_jac = _bvp.compute_jac_indices(n, m, 0)
+    rp, cp, rinv, cinv = _banded_order(n, m, nl)
+    rows, cols = rinv[i_jac], cinv[j_jac]
+    hh = h[:, None, None]
+    eye = np.identity(n)
+
+    def col_fun(y, p):
+        return _bvp.collocation_fun(fun, y, p, x, h)
+
+    def factor(y, p, y_middle, f, f_middle, bc0):
+        df_dy = np.transpose(fun_jac(x, y, p)[0], (2, 0, 1))
+        df_dy_middle = np.transpose(fun_jac(x_middle, y_middle, p)[0], (2, 0, 1))
+        dbc_dya, dbc_dyb, _ = bc_jac(y[:, 0], y[:, -1], p)
+        d0 = -eye - hh / 6 * (df_dy[:-1] + 2 * df_dy_middle) - hh ** 2 / 12 * np.matmul(df_dy_middle, df_dy[:-1])
+        d1 = eye - hh / 6 * (df_dy[1:] + 2 * df_dy_middle) + hh ** 2 / 12 * np.matmul(df_dy_middle, df_dy[1:])
+        values = np.concatenate((d0.ravel(), d1.ravel(), np.ravel(dbc_dya), np.ravel(dbc_dyb)))
+        return _BandedCollocationLU(values, rows, cols, rp, cp)
+
+    return col_fun, factor
+
+
+def _banded_order(n, m, nl):
+    """(row order, column order) that make solve_bvp's global collocation Jacobian banded: the
+    unknowns y[v, i] (column i·n + v) in physical order, layer by layer along s; the rows of
+    interval i of layer ℓ next to them, the centre conditions first, each interface's four
+    continuity conditions between its two layers, the outer two last. (solve_bvp stacks the
+    layers on one s-mesh, so its own ordering couples s = 0 with s = 1 through the interface
+    conditions, and its sparse LU fills in.)"""
+    N = n * m
+    v = np.arange(4)
+    cols = [np.add.outer(np.arange(m) * n, 4 * l + v).ravel() for l in range(nl)]
+    rows = [np.array([N - n, N - n + 1])]
+    for l in range(nl):
+        rows.append(np.add.outer(np.arange(m - 1) * n, 4 * l + v).ravel())
+        if l < nl - 1:
+            rows.append(N - n + 2 + 4 * l + v)
+    rows.append(np.array([N - 2, N - 1]))
+    rp, cp = np.concatenate(rows), np.concatenate(cols)
+    rinv, cinv = np.empty(N, dtype=np.int64), np.empty(N, dtype=np.int64)
+    rinv[rp], cinv[cp] = np.arange(N), np.arange(N)
+    return rp, cp, rinv, cinv
+
+
+class _BandedCollocationLU:
+    """LAPACK banded LU (gbtrf, partial pivoting) of the collocation Jacobian in the order of
+    :func:`_banded_order`; ``solve(b)`` in solve_bvp's ordering."""
+
+    def __init__(self, values, rows, cols, rp, cp):
+        """``values`` at (rows, cols), already in the banded order (rp, cp: the permutations)."""
+        from scipy.linalg import lapack
+        if not np.all(np.isfinite(values)):
+            raise np.linalg.LinAlgError("non-finite Jacobian entries")
+        keep = values != 0.0
+        r, c, d = rows[keep], cols[keep], values[keep]
+        lo, up = int(max(0, (r - c).max())), int(max(0, (c - r).max()))
+        ab = np.zeros((2 * lo + up + 1, rp.size))
+        ab[lo + up + r - c, c] = d
+        self._lu, self._piv, info = lapack.dgbtrf(ab, lo, up, overwrite_ab=True)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"banded LU: singular (info {info})")
+        self._trs, self._l, self._u, self._rp, self._cp = lapack.dgbtrs, lo, up, rp, cp
+
+    def solve(self, b):
+        z, _ = self._trs(self._lu, self._l, self._u, np.asarray(b, dtype=float)[self._rp], self._piv)
+        x = np.empty_like(z)
+        x[self._cp] = z
+        return x
 
 
 def _to_state(e, R, scene, kinematics):

@@ -52,8 +52,9 @@ ORIGIN = {1: 2.0, 2: 1.5}
 class FEMSystem:
     """The discrete residual F(x), x = (u dofs, p dofs), of one steady scene on one mesh."""
 
-    def __init__(self, scene, mesh: LagrangeMesh):
+    def __init__(self, scene, mesh: LagrangeMesh, banded=False):
         s = self.scene = scene
+        self.banded = banded       # jacobian(): a PermutedBanded matrix (Newton's LAPACK band LU) instead of CSC
         self.mesh = m = mesh
         self.degree = m.degree
         nd = self.nd = m.nd
@@ -89,17 +90,33 @@ class FEMSystem:
         extra_c = [nd + e, e] if self._robin else []
         self._nblock = rows.size
         self._nnz_all = rows.size + self.D.size + len(extra_r)
-        # the CSC structure, built once per mesh and boundary set (both Newton stages share it):
-        # entry k of the COO list adds into slot inv[k]
+        # the CSC structure (or, banded, the band slots), built once per mesh and boundary set
+        # (both Newton stages share it): entry k of the COO list adds into slot inv[k]
         cache = m.__dict__.setdefault("_csc_patterns", {})
         key = (tuple(int(d) for d in self.D), self._robin)
-        if key not in cache:
-            rr = np.concatenate([rows, self.D, extra_r]).astype(np.int64)
-            cc = np.concatenate([cols, self.D, extra_c]).astype(np.int64)
-            uniq, inv = np.unique(cc * self.N + rr, return_inverse=True)
-            cache[key] = (inv, (uniq % self.N).astype(np.int32),
-                          np.searchsorted(uniq // self.N, np.arange(self.N + 1)).astype(np.int32))
-        self._inv, self._indices, self._indptr = cache[key]
+        if not banded:
+            if key not in cache:
+                rr = np.concatenate([rows, self.D, extra_r]).astype(np.int64)
+                cc = np.concatenate([cols, self.D, extra_c]).astype(np.int64)
+                uniq, inv = np.unique(cc * self.N + rr, return_inverse=True)
+                cache[key] = (inv, (uniq % self.N).astype(np.int32),
+                              np.searchsorted(uniq // self.N, np.arange(self.N + 1)).astype(np.int32))
+            self._inv, self._indices, self._indptr = cache[key]
+        if banded:
+            bkey = ("banded",) + key
+            if bkey not in cache:
+                # dofs in mesh order, u and p interleaved: element couplings lie within a narrow band
+                rank = np.empty(nd, dtype=np.int64)
+                rank[np.argsort(m.locs, kind="stable")] = np.arange(nd)
+                new = np.concatenate([2 * rank, 2 * rank + 1])            # old index -> banded index
+                perm = np.empty(self.N, dtype=np.int64)
+                perm[new] = np.arange(self.N)
+                rr = np.concatenate([rows, self.D, extra_r]).astype(np.int64)
+                cc = np.concatenate([cols, self.D, extra_c]).astype(np.int64)
+                bi, bj = new[rr], new[cc]
+                lo, up = int(max(0, (bi - bj).max())), int(max(0, (bj - bi).max()))
+                cache[bkey] = ((up + bi - bj) * self.N + bj, lo, up, perm)
+            self._bflat, self._bl, self._bu, self._bperm = cache[bkey]
 
     def _state(self, x):
         m = self.mesh
@@ -154,6 +171,10 @@ class FEMSystem:
             _, _, c1 = physics.fluid_coefficients(0.0 * x[e], x[e], kin)
             _, _, (_, c1_t) = physics.fluid_derivatives(0.0 * x[e], x[e], kin)
             data[-2:] = [c1 * G, G * c1_t * (x[nd + e] - s.terms.p_outer)]
+        if self.banded:
+            from edema_verify.newton import PermutedBanded
+            ab = np.bincount(self._bflat, weights=data, minlength=(self._bl + self._bu + 1) * self.N)
+            return PermutedBanded(ab.reshape(self._bl + self._bu + 1, self.N), self._bl, self._bu, self._bperm)
         A = sp.csc_matrix((np.bincount(self._inv, weights=data, minlength=self._indices.size), self._indices,
                            self._indptr), shape=(self.N, self.N))
         A.has_sorted_indices = True
@@ -214,7 +235,7 @@ class FEMBackend(Backend):
         self.dynamic_certify_order = 2.0 if degree == 1 else 3.0
         self.refinement = (20, range(0, 6)) if degree == 1 else (10, range(0, 7))
         self.dynamic_refinement = (10, range(0, 5)) if degree == 1 else (5, range(0, 5))
-        self.tolerances = [1e-4, 1e-5, 1e-6, 1e-7] if degree == 1 else [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]
+        self.tolerances = [1e-4, 1e-5, 1e-6, 1e-7] if degree == 1 else [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]
         self.dynamic_settings = ([50, 100, 200, 400, 800, 1600] if degree == 1 else [12, 25, 50, 100, 200, 400])
 
     dynamic_keeps_times = True
@@ -226,8 +247,8 @@ class FEMBackend(Backend):
         t0 = time.perf_counter()
         nodes = layer_grid(scene, n, level, graded=graded, origin=ORIGIN[self.degree])
         mesh = LagrangeMesh(nodes, self.degree)
-        first = FEMSystem(scene, mesh)
-        make = lambda sc: first if sc is scene else FEMSystem(sc, mesh)
+        first = FEMSystem(scene, mesh, banded=True)
+        make = lambda sc: first if sc is scene else FEMSystem(sc, mesh, banded=True)
         warm = None
         if guess is not None:
             g = guess.eval(mesh.locs)

@@ -56,7 +56,7 @@ def element_values(verts, edofs, degree, vals, R, elem=None):
     h = verts[e + 1] - verts[e]
     N, dN = shape_functions(degree, (R - verts[e]) / h, h)
     loc = vals[:, edofs[:, e]]                 # (k, nloc, len(R))
-    return np.einsum("knr,nr->kr", loc, N), np.einsum("knr,nr->kr", loc, dN)
+    return (loc * N).sum(axis=1), (loc * dN).sum(axis=1)
 
 
 class LagrangeMesh:
@@ -136,14 +136,17 @@ class DerivativeRecovery:
         centre = np.clip(e, np.minimum(start + 1, stop), np.maximum(stop - 1, start))
         patch = np.clip(centre[:, None] + np.array([-1, 0, 1])[None, :], start[:, None], stop[:, None])
         xs = ((Xg[patch] - self.m[:, None, None]) / self.h[:, None, None]).reshape(nel, -1)    # (nel, 3G)
-        V = xs[..., None] ** np.arange(d + 2)                                                   # (nel, 3G, d+2)
+        V = np.cumprod(np.concatenate([np.ones(xs.shape + (1,)), np.repeat(xs[..., None], d + 1, axis=-1)],
+                                      axis=-1), axis=-1)                                        # (nel, 3G, d+2): x^j
         ys = D[:, patch].reshape(vals.shape[0], nel, -1)                                        # (k, nel, 3G)
         distinct = (1 + np.count_nonzero(np.diff(patch, axis=1), axis=1)) * g.size     # patch rows ascend
         full = distinct >= d + 2
         self.coef = np.zeros((vals.shape[0], nel, d + 2))
-        A = np.einsum("eki,ekj->eij", V[full], V[full])
-        rhs = np.einsum("eki,cek->cei", V[full], ys[:, full])
-        self.coef[:, full] = np.linalg.solve(A[None], rhs[..., None])[..., 0]                   # (k, nel, d+2)
+        Vf = V[full]
+        Vt = Vf.transpose(0, 2, 1)
+        A = np.matmul(Vt, Vf)                                                                   # normal equations
+        rhs = np.matmul(Vt, ys[:, full].transpose(1, 2, 0))                                     # (nel, d+2, k)
+        self.coef[:, full] = np.linalg.solve(A, rhs).transpose(2, 0, 1)                         # (k, nel, d+2)
         for e in np.flatnonzero(~full):          # a layer too thin for the full fit: lower the degree
             m = distinct[e]
             for c in range(vals.shape[0]):
@@ -162,5 +165,9 @@ class DerivativeRecovery:
         R = np.asarray(R, dtype=float)
         e = element_of(self.v, R)
         xi = (R - self.m[e]) / self.h[e]
-        c = self.coef[:, e]                                                     # (k, len(R), d+1)
-        return np.einsum("krj,rj->kr", c, xi[:, None] ** np.arange(c.shape[-1]))
+        c = self.coef[:, e]                                                     # (k, len(R), d+2)
+        out = c[..., -1].copy()
+        for j in range(c.shape[-1] - 2, -1, -1):                                # Horner
+            out *= xi
+            out += c[..., j]
+        return out

@@ -8,7 +8,9 @@ observed ratio ρ = d₁/d₂ and the Richardson estimate of the finest answer's
     est_k = SAFETY · d₂ / (ρ̂ − 1),   ρ̂ = clip(ρ, 1.5, 2^p),
 
 relative to the quantity's scale; ρ̂ never exceeds the theoretical ratio, so a
-sequence converging faster than theory is not trusted further than theory. A
+sequence converging faster than theory is not trusted further than theory (a backend
+may state a higher theoretical order for some quantities, ``quantity_orders``: the
+values of a P2 answer converge at 3 where its recovered strains converge at 2). A
 quantity is *asymptotic* when ρ ≥ 2^{p − ½} (or d₂ is at the rounding floor,
 max(1e-11, 1e-3 tol) of its scale, or both differences are below tol/(10·SAFETY)
 with an erratic ratio: rounding noise, whose amplitude SAFETY·max(d₁, d₂) is then
@@ -31,7 +33,11 @@ n^{−(p+1)} for the extrapolated answer) and solved directly instead of doublin
 to it: a pair (n*/2, n*) for the plain answer (its ratio was verified on the
 coarse triple; the pair's difference must agree with the prediction within ×4,
 else refinement continues by doubling with triple checks), a triple for the
-extrapolated one.
+extrapolated one. A grid already solved within REUSE (×1.15) above the predicted
+first grid starts that sequence instead (one solve fewer; fd's 400 cells for a
+predicted 386 on fig3). While an answer is being certified its evaluations are
+kept per point set (:class:`_Memo`), so the differences, the extrapolations and
+their periphery searches evaluate each answer once per probe.
 
 :func:`certify_dynamic` does the same for the method-of-lines backends, in space
 at an integrator tolerance tied to tol (rtol = tol/20). At one rtol the time error
@@ -58,20 +64,24 @@ SAFETY = 1.5
 SAFETY_EXT = 1.25      # extrapolated answers (the order of E is not checked within one triple)
 ROUND_REL = 1e-11
 MARGIN = 2.0           # predictions aim at tol / MARGIN
+REUSE = 1.15          # a solved grid within this factor above a predicted base is reused
 PAIR_SLACK = 2.0       # a predicted pair's estimate is at least its prediction / PAIR_SLACK
 RTOL_FACTOR = 0.05     # dynamic: integrator rtol = RTOL_FACTOR · tol
 
 
-def richardson_estimates(d1: dict, d2: dict, order: float, tol: float, rho_min=None) -> tuple:
-    """(estimates, asymptotic flags, observed ratios) per quantity from consecutive differences."""
+def richardson_estimates(d1: dict, d2: dict, order: float, tol: float, rho_min=None, quantity_orders=None) -> tuple:
+    """(estimates, asymptotic flags, observed ratios) per quantity from consecutive differences.
+    ``quantity_orders``: a quantity's own theoretical order where it is above ``order`` (e.g. the
+    values of a P2 answer, order 3): its ratio is trusted up to 2^that instead of 2^order; the
+    asymptotic test stays at ``order``."""
     est, asym, rho = {}, {}, {}
     floor = max(ROUND_REL, 1e-3 * tol)
-    top = 2.0 ** order
     low = 2.0 ** (order - 0.5) if rho_min is None else rho_min
     for k, b in d2.items():
         a = d1.get(k, math.inf)
         r = a / b if b > 0 else math.inf
         rho[k] = r
+        top = 2.0 ** max(order, (quantity_orders or {}).get(k, order))
         est[k] = SAFETY * b / (min(max(r, 1.5), top) - 1.0)
         asym[k] = b <= floor or r >= low
         if not asym[k] and max(a, b) <= tol / (10.0 * SAFETY):
@@ -103,14 +113,42 @@ class _Evaluator:
         return relative_differences(self(coarse, coarse), self(fine, coarse))
 
 
+class _Memo:
+    """An answer's interpolant with its evaluations kept (by the exact points asked for) while
+    it is being certified: the same answer is evaluated on the same probe by the differences,
+    by the extrapolated answers built on it and by their periphery searches. The arrays are
+    returned read-only; :meth:`release` puts the plain interpolant back."""
+
+    def __init__(self, sol):
+        self.sol, self.fn, self.cache = sol, sol.interpolant, {}
+        sol.interpolant = self
+
+    def __call__(self, R):
+        R = np.asarray(R, dtype=float)
+        key = (R.shape, R.tobytes())
+        out = self.cache.get(key)
+        if out is None:
+            out = self.fn(R)
+            for v in out.values():
+                if isinstance(v, np.ndarray):
+                    v.flags.writeable = False
+            self.cache[key] = out
+        return out
+
+    def release(self):
+        self.sol.interpolant = self.fn
+        self.cache = {}
+
+
 def _beyond(backend, tol, cells, max_cells):
     return ConvergenceError(f"{backend.name}: tolerance {tol:g} needs about {cells:.0f} cells, beyond the "
                             f"{max_cells} allowed")
 
 
 def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=False, max_level=12,
-                   extra_points=()):
-    """The certified steady answer of a nested-grid backend (module docstring).
+                   extra_points=(), quantity_orders=None):
+    """The certified steady answer of a nested-grid backend (module docstring); ``quantity_orders``
+    as in :func:`richardson_estimates`.
 
     ``solve_level(n, level, guess)`` returns the verified Solution on grid (n, level)
     (n base cells refined 2^level times). Returns a Solution whose ``error_estimate``
@@ -123,14 +161,21 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
     max_cells = n0 * 2 ** max_level
     top = 2.0 ** order
 
+    memos, solved = [], {}
+
     def run(n, level, guess):
         if n * 2 ** level > max_cells:
             raise _beyond(backend, tol, n * 2 ** level, max_cells)
         s = solve_level(n, level, guess)
         work["setup"] += s.setup_time
+        if callable(getattr(s, "interpolant", None)):       # a Solution (other geometries evaluate their own way)
+            memos.append(_Memo(s))
+        solved[n * 2 ** level] = s
         return s
 
     def finish(sol, est, method, seq):
+        for m in memos:
+            m.release()
         sol.error_estimate = estimate_record(est, method, history=history,
                                              grids=[s.resolution.get("n", 0) * 2 ** s.resolution.get("level", 0)
                                                     for s in seq])
@@ -139,7 +184,11 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
 
     def record(kind, seq, est, rho=None, **more):
         k = max(est, key=est.get)
-        history.append({"kind": kind, "n": seq[-1].resolution.get("n"), "level": seq[-1].resolution.get("level"),
+        # n: the cells of the sequence's first grid, level: refinements from it (a reused grid
+        # (REUSE) starts a sequence whatever its own level)
+        lv = lambda s: s.resolution.get("level", 0)
+        history.append({"kind": kind, "n": seq[0].resolution.get("n", 0) * 2 ** lv(seq[0]),
+                        "level": lv(seq[-1]) - lv(seq[0]),
                         "estimate": worst(est), "worst": k, "rho": None if rho is None else rho[k], **more})
 
     n_b, level, seq, predicted = n0, 0, [], None
@@ -148,7 +197,8 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
         level += 1
         if len(seq) == 2 and predicted is not None:      # a predicted pair: ratio verified on the triple before
             d2 = Q.diff(seq[-2], seq[-1])
-            pair = {k: SAFETY * v / (top - 1.0) for k, v in d2.items()}
+            pair = {k: SAFETY * v / (2.0 ** max(order, (quantity_orders or {}).get(k, order)) - 1.0)
+                    for k, v in d2.items()}
             floor = max(ROUND_REL, 1e-3 * tol)
             agrees = all(pair[k] <= 4.0 * predicted[k] or d2[k] <= floor for k in pair)
             # a pair difference well below the verified prediction may be a lucky crossing
@@ -162,7 +212,7 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
         if len(seq) < 3:
             continue
         d1, d2 = Q.diff(seq[-3], seq[-2]), Q.diff(seq[-2], seq[-1])
-        est, asym, rho = richardson_estimates(d1, d2, order, tol)
+        est, asym, rho = richardson_estimates(d1, d2, order, tol, quantity_orders=quantity_orders)
         record("triple", seq, est, rho, asymptotic=all(asym.values()))
         ext_est = None
         if extrapolate and all(asym.values()):
@@ -193,6 +243,17 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
         else:                                            # a pair ending at n_target
             n_b = max(1, int(math.ceil(n_target / 2.0)))
             predicted = {k: est[k] * (n_fin / (2.0 * n_b)) ** order for k in est}
+        # a grid already solved at most REUSE above the predicted base starts the new sequence
+        # (its finest grid is then n_target at most REUSE larger): one solve fewer
+        near = [c for c in solved if n_b <= c <= REUSE * n_b]
+        if near:
+            s0 = solved[min(near)]
+            n_b, level = s0.resolution.get("n"), s0.resolution.get("level")
+            if predicted is not None:
+                predicted = {k: est[k] * (n_fin / (2.0 * n_b * 2 ** level)) ** order for k in est}
+            seq = [s0]
+            level += 1
+            continue
         seq = [run(n_b, 0, guess)]
         level = 1
 

@@ -25,7 +25,7 @@ import scipy.sparse.linalg as spla
 from .errors import ConvergenceError
 
 __all__ = ["verified_linear_step", "newton", "OutOfMemory", "NewtonResult", "ConvergenceError", "complex_step_jacobian", "ColouredJacobian", "continuation",
-           "solve_nonlinear", "Banded"]
+           "solve_nonlinear", "Banded", "PermutedBanded"]
 
 
 class OutOfMemory(ConvergenceError):
@@ -140,6 +140,32 @@ class Banded:
         return A
 
 
+class PermutedBanded(Banded):
+    """A square matrix A whose symmetric permutation A[perm][:, perm] is banded, stored as
+    that banded matrix (``ab``, l, u); products and solves are in A's own ordering (a 1-D
+    Galerkin Jacobian with its dofs in mesh order)."""
+
+    def __init__(self, ab, l, u, perm):
+        super().__init__(ab, l, u)
+        self.perm = np.asarray(perm)
+
+    def toarray(self):
+        B = super().toarray()
+        A = np.empty_like(B)
+        A[np.ix_(self.perm, self.perm)] = B
+        return A
+
+    def __matmul__(self, v):
+        """A v, in O(N (l + u)): (A v)[perm] = B v[perm]."""
+        w = np.asarray(v, dtype=float)[self.perm]
+        z = np.zeros_like(w)
+        for k, j, i in self._diagonals():
+            z[i] += self.ab[k, j] * w[j]
+        out = np.empty_like(z)
+        out[self.perm] = z
+        return out
+
+
 class _BandedLU:
     def __init__(self, B: Banded):
         from scipy.linalg import lapack
@@ -149,9 +175,15 @@ class _BandedLU:
         if info != 0:
             raise np.linalg.LinAlgError(f"banded LU: {'singular' if info > 0 else 'bad argument'} (info {info})")
         self._trs, self._l, self._u = lapack.dgbtrs, B.l, B.u
+        self._perm = getattr(B, "perm", None)
 
     def solve(self, b):
-        x, info = self._trs(self._lu, self._l, self._u, b, self._piv)
+        if self._perm is None:
+            x, info = self._trs(self._lu, self._l, self._u, b, self._piv)
+            return x
+        z, info = self._trs(self._lu, self._l, self._u, np.asarray(b)[self._perm], self._piv)
+        x = np.empty_like(z)
+        x[self._perm] = z
         return x
 
 

@@ -332,6 +332,24 @@ def test_richardson_estimate_of_a_second_order_sequence():
     assert asym == {"p": True, "u": True, "J": True}
 
 
+def test_richardson_quantity_orders_raise_only_their_own_cap():
+    """``quantity_orders`` (a P2 answer's values at order 3): the ratio of such a quantity is trusted up
+    to 2^3, the others stay capped at 2^2, an order below the base one never lowers the cap, and the
+    asymptotic test stays at the base order (ρ = 3 ≥ 2^1.5 is asymptotic for p too)."""
+    from edema_verify.certify import SAFETY, richardson_estimates
+    d1 = {"p": 8e-4, "u": 8e-4, "J": 8e-4, "s": 3e-4}
+    d2 = {"p": 1e-4, "u": 1e-4, "J": 1e-4, "s": 1e-4}
+    est, asym, rho = richardson_estimates(d1, d2, 2.0, 1e-3, quantity_orders={"p": 3.0, "J": 1.0, "s": 3.0})
+    assert est["p"] == pytest.approx(SAFETY * 1e-4 / 7.0, rel=1e-14)         # ρ = 8 = 2^3: trusted
+    assert est["u"] == pytest.approx(SAFETY * 1e-4 / 3.0, rel=1e-14)         # capped at 2^2
+    assert est["J"] == pytest.approx(SAFETY * 1e-4 / 3.0, rel=1e-14)         # 1 < 2: the base cap
+    assert est["s"] == pytest.approx(SAFETY * 1e-4 / 2.0, rel=1e-14)         # ρ = 3 below its cap
+    assert asym == {"p": True, "u": True, "J": True, "s": True}
+    est16, _, _ = richardson_estimates({"p": 3.2e-3}, {"p": 1e-4}, 2.0, 1e-3, quantity_orders={"p": 3.0})
+    assert est16["p"] == pytest.approx(SAFETY * 1e-4 / 7.0, rel=1e-14)       # ρ = 32 capped at 8
+    assert richardson_estimates(d1, d2, 2.0, 1e-3)[0]["p"] == pytest.approx(SAFETY * 1e-4 / 3.0, rel=1e-14)
+
+
 def test_richardson_slow_ratio_is_not_asymptotic_and_floored_at_1_5():
     """A ratio below 2^{p−½} is pre-asymptotic: the flag is False (the answer is refined further)
     and the ratio used in the estimate is floored at 1.5, so ρ = 1.2 gives 1.5·d₂/0.5 = 3e-4. With

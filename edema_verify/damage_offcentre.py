@@ -108,13 +108,16 @@ def offcentre_rows(d_values=D_VALUES, gammas=GAMMAS, Lp_lesions=LP_LESIONS, tol=
 
 
 def offcentre_row(d, gamma, Lp_lesion, tol=1e-2, kinematics="finite", backend=None, radial_at_centre=True,
-                  **scene_kw) -> dict:
-    """One row of :func:`offcentre_rows` (a verified solve, or the solver's error raised)."""
+                  n=None, **scene_kw) -> dict:
+    """One row of :func:`offcentre_rows` (a verified solve, or the solver's error raised); with ``n``
+    the backend's fixed-resolution answer at every d (estimates None: verified, not certified)."""
     if backend is None:
         from .backends.axisym import AxisymBackend
         backend = AxisymBackend(2)
     sc = offcentre_scene(d, gamma, Lp_lesion, kinematics, **scene_kw)
     t0 = time.perf_counter()
+    if n is not None:
+        return row_of(backend.solve(sc, n=n), d, gamma, Lp_lesion, tol)
     if d == 0.0 and radial_at_centre:
         per, loc, est, res, how = _radial_row(sc, tol)
         return _row(sc, d, gamma, Lp_lesion, tol, kinematics, per, loc, est, res, how, time.perf_counter() - t0)
@@ -122,9 +125,14 @@ def offcentre_row(d, gamma, Lp_lesion, tol=1e-2, kinematics="finite", backend=No
 
 
 def row_of(sol, d, gamma, Lp_lesion, tol) -> dict:
-    """The row of :func:`offcentre_row` from a certified axisymmetric answer ``sol``."""
+    """The row of :func:`offcentre_row` from a certified answer ``sol`` (or a fixed-resolution one,
+    ``error_estimate`` None: estimates None, the method naming its resolution)."""
+    est, how = sol.error_estimate, sol.backend
+    if est is None:
+        est = {"relative": None, "max_compressive_stress": None, "max_stretch": None}
+        how = f"{sol.backend} n={sol.resolution.get('n')} level {sol.resolution.get('level', 0)} (not certified)"
     return _row(sol.scene, d, gamma, Lp_lesion, tol, sol.scene.kinematics, sol.periphery(),
-                sol.periphery_locations(), sol.error_estimate, sol.resolution.get("elements"), sol.backend,
+                sol.periphery_locations(), est, sol.resolution.get("elements"), how,
                 sol.setup_time + sol.solve_time)
 
 

@@ -8,7 +8,9 @@ stretch over the healthy tissue, each with its certified absolute error, the mer
 (ρ, z) where it is reached and the class of that point (``*_where``: outer boundary, the
 lesion's boundary side, centre side or flank); the outflow; and, against the centred lesion
 of the same Γ̄ and Lp̄, S(d)/S(0), (T(d) − 1)/(T(0) − 1) and which of the two grew more
-(``dominant``). A failed solve is a row with ``outcome = failed`` and its message.
+(``dominant``). A failed solve is a row with ``outcome = failed`` and its message. With a fixed
+resolution ``n`` (the 3-D backends, whose ``--tol`` does not reach these tolerances) every point,
+d = 0 included, is that backend's verified solve at n: the error columns are empty (not certified).
 
 ``DIR/map.csv`` holds those columns, ``DIR/map.nc`` (xarray: dims gamma × Lp_lesion × d) the
 numbers, ``DIR/offsets.png`` the maxima against d.
@@ -40,8 +42,10 @@ class OffsetSpec:
     """The offset map's arguments: the base scene's tissue (Lp̄, Ȳ, λ̄, μ̄, kinematics), the lesion
     radius ``a``, the axes Γ̄, Lp̄ lesion and d (each d ≥ 0 with d + a < 1), the backend and tol."""
 
-    def __init__(self, base_scene, gammas, lps, ds, a, backend="axisym", tol=1e-2):
+    def __init__(self, base_scene, gammas, lps, ds, a, backend="axisym", tol=1e-2, n=None):
         from .lesions import LesionScene
+        if n is not None and not (isinstance(n, int) and n >= 1):
+            raise ValidationError(f"--n must be an integer >= 1, got {n!r}")
         if not (isinstance(a, (int, float)) and 0.0 < a < 1.0):
             raise ValidationError(f"the lesion radius a must lie in (0, 1), got {a!r}")
         for g in gammas:
@@ -63,7 +67,7 @@ class OffsetSpec:
             tissue = base_scene.Lp[-1]
         self.base, self.a = base_scene, float(a)
         self.gammas, self.lps, self.ds = list(gammas), list(lps), [round(float(d), 12) for d in ds]
-        self.backend, self.tol = backend, float(tol)
+        self.backend, self.tol, self.n = backend, float(tol), n
         self._kw = dict(kinematics=base_scene.kinematics, Lp_tissue=tissue, Y=base_scene.Y, lam=base_scene.lam,
                         mu=base_scene.mu, a=self.a)
         LesionScene.off_centre(a=self.a, d=max(ds), Lp_lesion=lps[0], Lp_tissue=tissue, Y=base_scene.Y,
@@ -79,10 +83,11 @@ class OffsetSpec:
     def manifest(self) -> dict:
         from .jsonio import jsonable
         return jsonable({"version": VERSION, "kind": "offset", "gamma": self.gammas, "Lp_lesion": self.lps,
-                         "d": self.ds, "scene": self._kw, "backend": self.backend, "tol": self.tol})
+                         "d": self.ds, "scene": self._kw, "backend": self.backend, "tol": self.tol,
+                         **({} if self.n is None else {"n": self.n})})
 
     def scene_kwargs(self) -> dict:
-        return dict(self._kw)
+        return dict(self._kw, n=self.n)
 
     @property
     def task(self):
@@ -105,9 +110,10 @@ class OffsetSpec:
         ok = [_as_study_row(r) for r in rows if r["outcome"] == "ok"]
         figs = []
         if ok:
+            how = f"tol {self.tol:g}" if self.n is None else f"n = {self.n}, not certified"
             maxima_against_d(dominance(ok), os.path.join(out, "offsets.png"),
                              title=f"one lesion (a = {self.a:g}) moved along z: maxima over the healthy tissue "
-                                   f"({self.backend}, tol {self.tol:g})")
+                                   f"({self.backend}, {how})")
             figs.append("offsets.png")
         return _write_netcdf(self, rows, os.path.join(out, "map.nc")), figs
 
@@ -130,19 +136,20 @@ def offset_chunk(kw, points, backend, tol):
     warnings.simplefilter("ignore")
     t0 = time.perf_counter()
     kw = dict(kw)
-    kin, be = kw.pop("kinematics"), get_backend(backend)
+    kin, be, n = kw.pop("kinematics"), get_backend(backend), kw.pop("n", None)
     rows = []
     for g, lp, d in points:
         row = {"gamma": g, "Lp_lesion": lp, "d": d}
         try:
-            r = offcentre_row(d, g, lp, tol, kin, be, **kw)
+            r = offcentre_row(d, g, lp, tol, kin, be, n=n, **kw)
         except ConvergenceError as exc:
             row.update({m: None for m in OFFSET_COLUMNS if m not in row})
             row.update(outcome="failed", backend="", message=" ".join(str(exc).split())[:400])
             rows.append(row)
             continue
         for m, tag in _TAG.items():
-            row[m], row[m + "_err"] = r[tag], r[tag + "_estimate"] * abs(r[tag])
+            est = r[tag + "_estimate"]
+            row[m], row[m + "_err"] = r[tag], None if est is None else est * abs(r[tag])
             row[m + "_rho"], row[m + "_z"], row[m + "_where"] = r[tag + "_rho"], r[tag + "_z"], r[tag + "_where"]
         row.update(elements=r["elements"], wall_time_s=r["wall_time"], outcome="ok", backend=r["method"],
                    message="", compression_vs_centred=None, stretch_vs_centred=None, dominant=None)
@@ -173,7 +180,9 @@ def _write_netcdf(spec, rows, path):
     ds = xr.Dataset({**{c: (dims, v) for c, v in data.items()}, "outcome": (dims, outcome)},
                     coords={"gamma": np.array(spec.gammas), "Lp_lesion": np.array(spec.lps), "d": np.array(spec.ds)},
                     attrs={"title": "edema-verify offset map", "backend": spec.backend, "tol": spec.tol,
-                           "lesion_radius": spec.a, "note": "errors are absolute certified estimates"})
+                           "lesion_radius": spec.a, **({} if spec.n is None else {"n": spec.n}),
+                           "note": "errors are absolute certified estimates" if spec.n is None else
+                                   f"fixed resolution n = {spec.n}: verified solves, not certified (no errors)"})
     ds["outcome"].attrs.update(flag_values=np.array([0, 2], dtype=np.int8), flag_meanings="ok failed")
     tmp = path + ".tmp"
     ds.to_netcdf(tmp, engine="scipy")

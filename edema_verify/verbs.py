@@ -89,6 +89,8 @@ def register(sub):
                                      "(axisymmetric backend; --Lp-damaged is then the lesion's Lp)")
     mp.add_argument("--backend", default="spectral", help="backend (default spectral; fd is the fallback)")
     mp.add_argument("--tol", type=float, help="certified tolerance (default 1e-8; 1e-2 with --offset)")
+    mp.add_argument("--n", type=int, help="with --offset: a fixed resolution at every point instead of --tol (for "
+                                          "the 3-D backends fem3d, fem3d-p1: verified solves, not certified)")
     mp.add_argument("--scheduler", help="'local' (a dask LocalCluster) or a dask scheduler ADDRESS")
     mp.add_argument("--workers", type=int, help="workers (default: the machine's cores)")
     mp.add_argument("--thresholds", help="stress=S,stretch=E (dimensionless; S in Pa as '120Pa' with an SI scene)")
@@ -328,10 +330,12 @@ def _offset_spec(args, spec):
         raise ValidationError("--offset needs the lesion radius: --R-damage A, or a scene with a damaged layer "
                               "or one [[lesion]]")
     backend = args.backend if args.backend != "spectral" else "axisym"
+    if args.n is not None and args.tol is not None:
+        raise ValidationError("map --offset: give --n (a fixed resolution) or --tol (certified), not both")
     tol = args.tol if args.tol is not None else 1e-2
     ds = parse_axis(args.offset, "--offset", log=False)
     return OffsetSpec(sc, parse_axis(args.gamma, "--gamma", allow_inf=True), parse_axis(args.lp, "--Lp-damaged"),
-                      ds, a, backend=backend, tol=tol), backend
+                      ds, a, backend=backend, tol=tol, n=args.n), backend
 
 
 def _map(args):
@@ -345,6 +349,8 @@ def _map(args):
         get_backend(backend)
         summary = run_map(ms, args.out, scheduler=args.scheduler, workers=args.workers)
         return _map_summary(args, summary)
+    if args.n is not None:
+        raise ValidationError("--n applies to the offset map (--offset); the radial map is certified at --tol")
     if args.rd is None:
         raise ValidationError("map needs --R-damage (or --offset for a lesion moved along z)")
     if args.tol is None:

@@ -70,3 +70,32 @@ def test_offset_map_refuses_bad_arguments(tmp_path, capsys, extra, words):
 def test_radial_map_still_needs_R_damage(tmp_path, capsys):
     rc, _, err = run(capsys, "map", "--gamma", "1", "--Lp-damaged", "10", "--out", tmp_path / "x")
     assert rc == 2 and "--R-damage" in err
+
+
+def test_offset_map_in_3d_at_a_fixed_resolution(tmp_path, capsys):
+    """``map --offset ... --backend fem3d-p1 --n 2``: the sweep on the map's engines with the 3-D backend
+    (whose --tol does not reach these tolerances) at a fixed resolution: every point, d = 0 included, is
+    its verified solve, the error columns are empty (not certified), the method names the resolution."""
+    pytest.importorskip("gmsh")
+    out = tmp_path / "om3"
+    args = ["map", "--offset", "0,0.3", "--gamma", "1", "--Lp-damaged", "10", "--R-damage", "0.2",
+            "--set", "kinematics=small", "--workers", "1", "--json", "--backend", "fem3d-p1", "--n", "2"]
+    rc, o, err = run(capsys, *args, "--out", out)
+    assert rc == 0, err
+    s = json.loads(o)
+    assert s["points"] == 2 and s["outcomes"]["ok"] == 2
+    rows = list(csv.DictReader(open(out / "map.csv")))
+    assert all(r["backend"] == "fem3d-p1 n=2 level 0 (not certified)" for r in rows)
+    for r in rows:
+        for m in ("max_compressive_stress", "max_stretch"):
+            assert float(r[m]) > 0 and r[m + "_err"] == ""
+    assert rows[0]["dominant"] == "reference" and rows[1]["dominant"] in ("compression", "stretch")
+    import xarray as xr
+    ds = xr.open_dataset(out / "map.nc", engine="scipy")
+    assert ds.attrs["n"] == 2 and "not certified" in ds.attrs["note"]
+    assert math.isnan(float(ds["max_stretch_err"].values[0, 0, 1]))
+    rc, _, err = run(capsys, *args[:-2], "--n", "2", "--tol", "1e-2", "--out", tmp_path / "x")
+    assert rc == 2 and "not both" in err
+    rc, _, err = run(capsys, "map", "--gamma", "1", "--Lp-damaged", "10", "--R-damage", "0.2", "--n", "2",
+                     "--out", tmp_path / "y")
+    assert rc == 2 and "--n applies to the offset map" in err

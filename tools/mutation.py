@@ -81,7 +81,7 @@ DEFAULTS = {
     # "-m not slow" replaces the repo's addopts marker filter, so that the quick convergence tests
     # and the kit's manufactured_convergence check (marked "convergence") are in the selection
     "pytest_args": ["-p", "no:cacheprovider", "-q", "-m", "not slow"],
-    "refresh_tests": ["tests/test_mutants.py"],   # with --keep-source: always re-copied
+    "refresh_tests": ["tests/test_mutants.py", "tests/test_mutants_axisym.py"],   # with --keep-source: re-copied
     "order": ["physics", "norms", "quantities", "certify", "exact", "fd", "spectral", "axisym"],
     "default_modules": ["physics", "norms", "quantities", "certify", "exact", "fd", "spectral"],
     "modules": {
@@ -109,7 +109,7 @@ DEFAULTS = {
                      "tests": ["tests/test_spectral.py", "tests/test_mutants.py"],
                      "kit_backend": "spectral", "kit_checks": _KIT_SPECTRAL},
         "axisym": {"sample": 100, "path": "backends/axisym.py",
-                   "tests": ["tests/test_axisym.py", "tests/test_mutants.py"],
+                   "tests": ["tests/test_axisym.py", "tests/test_mutants.py", "tests/test_mutants_axisym.py"],
                    "kit_backend": "axisym", "kit_checks": ["rejects_bad_input", "honours_serves",
                                                            "exact_small_strain"]},
     },
@@ -463,7 +463,7 @@ def main(argv=None) -> int:
         ap.error("the workdir must be outside the repository")
     workdir.mkdir(parents=True, exist_ok=True)
 
-    rows, t_all, sampled = {}, time.time(), False
+    rows, t_all, sampled, failed = {}, time.time(), False, []
     for key in modules:
         mod, sdir = cfg["modules"][key], workdir / key
         target = staged_path(mod["path"])
@@ -498,7 +498,11 @@ def main(argv=None) -> int:
             print(f"{key}: {len(names)} mutants, {len(pool)} in the "
                   f"{'sample (seed ' + str(a.seed) + ')' if len(pool) < len(names) else 'run'}, "
                   f"running {len(todo)} now, log {log}", flush=True)
-            _mutmut(sdir, "run", "--max-children", str(a.max_children), *todo, log=log)
+            rc = _mutmut(sdir, "run", "--max-children", str(a.max_children), *todo, log=log)
+            if rc != 0:                   # e.g. the staged tests fail unmutated: nothing was graded
+                failed.append(key)
+                print(f"{key}: mutmut exited with {rc} (see {log}); the verdicts below are not this run's",
+                      file=sys.stderr, flush=True)
             codes = results(sdir, target)
         rows[key] = tally(codes, pool, equivalent)
         rows[key]["seconds"] = round(time.time() - t0)
@@ -510,6 +514,9 @@ def main(argv=None) -> int:
     print_table(rows, sampled)
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=1, default=list), "utf-8")
+    if failed:
+        print(f"mutmut failed for {', '.join(failed)}: not graded", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -15,8 +15,9 @@ jump at a node is integrated exactly by side. Per node, with the residuals of
 
 Midpoint strains use (u_{j+1} − u_j)/h_j and u_{j+½}/R_{j+½}; nodal strains the
 three-point derivative (odd reflection u_{−1} = −u_1 at R = 0, one-sided at
-R = 1). The Jacobian is exact: complex-step with column colouring. Unknowns
-are interleaved (u_0, p_0, u_1, p_1, …) so the Jacobian is banded.
+R = 1). The Jacobian is exact: assembled in LAPACK band storage from the physics core's
+derivatives (:meth:`FDSystem.jacobian`; Taylor-tested against complex step). Unknowns are
+interleaved (u_0, p_0, u_1, p_1, …) so the Jacobian is banded.
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ import scipy.sparse as sp
 
 from edema_verify import physics
 from edema_verify.grids import layer_grid
-from edema_verify.newton import ColouredJacobian, solve_nonlinear
+from edema_verify.newton import solve_nonlinear
 from edema_verify.solution import LayerSpline, Solution
 
 from .base import Backend
@@ -40,7 +41,9 @@ ORIGIN = 1.5
 
 
 def _node_pattern(N):
-    """Sparsity of the interleaved Jacobian: node i couples to i-1..i+1, node N also to N-2."""
+    """Sparsity of the interleaved Jacobian: node i couples to i-1..i+1, node N also to N-2 (no
+    product code needs it since the Jacobian is assembled in band storage; the tests bound the
+    exact Jacobian's nonzeros by it)."""
     ni = np.arange(N + 1)
     rows, cols = [], []
     for d in (-1, 0, 1):

@@ -25,9 +25,9 @@ selection configured for it (its own tests plus the conformance kit's quick chec
 backend, as ``tests/test_zz_mutation_kit.py``). It never writes into the repository; the
 workdir must lie outside it.
 
-Configuration: the ``[tool.edema-mutation]`` table of the repository's pyproject.toml; when the
-table is absent the built-in ``DEFAULTS`` below (identical; ``--print-config`` prints them as
-that table) are used. Per module: ``path`` (repo-relative), ``tests`` (pytest paths / node ids),
+Configuration: the ``[tool.edema-mutation]`` table of the repository's pyproject.toml, over the
+built-in ``DEFAULTS`` below (the same module settings, no judged-equivalent mutants: those live in
+the table only); ``--print-config`` prints the effective configuration as that table. Per module: ``path`` (repo-relative), ``tests`` (pytest paths / node ids),
 ``kit_backend`` and ``kit_checks`` (the conformance checks run quick on that backend),
 ``sample``; per module under ``equivalent``: mutant names judged equivalent by hand, with the
 reason, excluded from the score's denominator (a listed mutant that is killed counts as killed).
@@ -96,7 +96,8 @@ DEFAULTS = {
                        "tests": ["tests/test_fd.py", "tests/test_spectral.py", "tests/test_mutants.py"],
                        "kit_backend": "spectral", "kit_checks": _KIT_SPECTRAL},
         "certify": {"sample": 300, "path": "edema_verify/certify.py",
-                    "tests": ["tests/test_fd.py", "tests/test_spectral.py", "tests/test_mutants.py"],
+                    "tests": ["tests/test_fd.py", "tests/test_spectral.py", "tests/test_certify_speed.py",
+                              "tests/test_mutants.py"],
                     "kit_backend": "spectral", "kit_checks": _KIT_SPECTRAL},
         "exact": {"sample": 400, "path": "edema_verify/exact.py",
                   "tests": ["tests/test_exact.py", "tests/test_derived.py", "tests/test_fd.py",
@@ -113,73 +114,8 @@ DEFAULTS = {
                    "kit_backend": "axisym", "kit_checks": ["rejects_bad_input", "honours_serves",
                                                            "exact_small_strain"]},
     },
-    # mutant name -> reason, per module; judged by hand (see the issue #25 report)
-    "equivalent": {
-            "physics": {
-                    "edema_verify.physics.x_derived__mutmut_3": "dtype dropped in np.asarray: only float arithmetic follows, same values (R only enters strains(), R + u and comparisons)",
-            "edema_verify.physics.x_derived__mutmut_5": "dtype dropped in np.asarray: only float arithmetic follows, same values (R only enters strains(), R + u and comparisons)",
-            "edema_verify.physics.x_strains__mutmut_3": "dtype dropped in np.asarray: only float arithmetic follows, same values",
-                    "edema_verify.physics.x_strains__mutmut_5": "dtype dropped in np.asarray: only float arithmetic follows, same values",
-                    "edema_verify.physics.x_strains__mutmut_15": "placeholder divisor 2.0 instead of 1.0 where R <= 0: that quotient is discarded by the second np.where",
-                    "edema_verify.physics.x_centre_regular__mutmut_3": "dtype dropped in np.asarray: only float arithmetic follows, same values",
-                    "edema_verify.physics.x_centre_regular__mutmut_5": "dtype dropped in np.asarray: only float arithmetic follows, same values",
-                    "edema_verify.physics.x_stress_derivatives__mutmut_6": "small strain: only the shape/dtype of the array of ones changes (er - et, None -> nan, dtype dropped); every derivative value is identical",
-                    "edema_verify.physics.x_stress_derivatives__mutmut_7": "small strain: only the shape/dtype of the array of ones changes (er - et, None -> nan, dtype dropped); every derivative value is identical",
-                    "edema_verify.physics.x_stress_derivatives__mutmut_8": "small strain: only the shape/dtype of the array of ones changes (er - et, None -> nan, dtype dropped); every derivative value is identical",
-                    "edema_verify.physics.x_stress_derivatives__mutmut_10": "small strain: only the shape/dtype of the array of ones changes (er - et, None -> nan, dtype dropped); every derivative value is identical",
-                    "edema_verify.physics.x_stress_derivatives__mutmut_11": "small strain: only the shape/dtype of the array of ones changes (er - et, None -> nan, dtype dropped); every derivative value is identical",
-                    "edema_verify.physics.x_stress_derivatives__mutmut_12": "small strain: only the shape/dtype of the array of ones changes (er - et, None -> nan, dtype dropped); every derivative value is identical",
-                    "edema_verify.physics.x_stress_derivatives__mutmut_14": "small strain: only the shape/dtype of the array of ones changes (er - et, None -> nan, dtype dropped); every derivative value is identical",
-                    "edema_verify.physics.x_stress_derivatives__mutmut_15": "x / one for x * one where one == 1 exactly",
-                    "edema_verify.physics.x_stress_derivatives__mutmut_19": "x / one for x * one where one == 1 exactly",
-                    "edema_verify.physics.x_stress_derivatives__mutmut_22": "x / one for x * one where one == 1 exactly",
-                    "edema_verify.physics.x_stress_derivatives__mutmut_23": "x / one for x * one where one == 1 exactly",
-                    "edema_verify.physics.x_radial_strain_from_stress__mutmut_63": "placeholder divisor 2.0 in the branch np.where discards",
-                    "edema_verify.physics.x_fluid_coefficients__mutmut_5": "1 - 0*x == 1 + 0*x",
-                    "edema_verify.physics.x_fluid_coefficients__mutmut_9": "0*(er - et) == 0*(er + et): only the shape is used",
-                    "edema_verify.physics.x_fluid_derivatives__mutmut_3": "zeros_like(er - et): only the shape is used",
-                    "edema_verify.physics.x_periphery_maxima__mutmut_90": "lower bracket end x[max(j-1, 1)] differs only for j = 0, unreachable: x[0] is the previous grid's neighbour of the previous best, whose value is strictly lower (argmax takes the first of ties), and x[~20] is that best",
-                    "edema_verify.physics.x_periphery_maxima__mutmut_97": "upper bracket end x[min(j+1, points+1)] differs only for j = points-1, unreachable by the same argument (x[-1] is the previous best's neighbour)"
-            },
-            "certify": {
-            "edema_verify.certify.x_certify_dynamic__mutmut_163": "t_est.get(k, 1.0) for t_est.get(k, 0.0): the default is unused, t_est has the keys of est (both from Q.diff of the same quantities)",
-            "edema_verify.certify.x_certify_steady__mutmut_59": "grids record: the default of resolution.get('n', 0) dropped; unused, every nested-grid answer's resolution has n",
-            "edema_verify.certify.x_certify_steady__mutmut_71": "grids record: the default of resolution.get('level', 0) changed; unused, every nested-grid answer's resolution has level",
-            "edema_verify.certify.x_certify_steady__mutmut_356": "max(2, ceil(n_target/4)) for max(1, ...): unreachable difference, n_target > 2 n_fin >= 8 n0 >= 8 so ceil(n_target/4) >= 2",
-            "edema_verify.certify.x_certify_steady__mutmut_366": "max(2, ceil(n_target/2)) for max(1, ...): unreachable difference, ceil(n_target/2) >= 4",
-            },
-            "quantities": {
-            "edema_verify.quantities.x_dynamic_quantities__mutmut_7": "dtype dropped in np.asarray: only float arithmetic follows, same values (DynamicSolution.fields converts R and t again)",
-            "edema_verify.quantities.x_dynamic_quantities__mutmut_9": "dtype dropped in np.asarray: only float arithmetic follows, same values (DynamicSolution.fields converts R and t again)",
-            "edema_verify.quantities.x_dynamic_quantities__mutmut_11": "dtype dropped in np.asarray: only float arithmetic follows, same values (DynamicSolution.fields converts R and t again)",
-            "edema_verify.quantities.x_dynamic_quantities__mutmut_13": "dtype dropped in np.asarray: only float arithmetic follows, same values (DynamicSolution.fields converts R and t again)",
-            "edema_verify.quantities.x_probe__mutmut_15": "dtype dropped in np.asarray: only float arithmetic follows, same values (concatenated with the float bounds; extra=() is float64 already)",
-            "edema_verify.quantities.x_probe__mutmut_17": "dtype dropped in np.asarray: only float arithmetic follows, same values (concatenated with the float bounds; extra=() is float64 already)",
-            "edema_verify.quantities.x_probe__mutmut_19": "dtype dropped in np.asarray: only float arithmetic follows, same values (concatenated with the float bounds; extra=() is float64 already)",
-            "edema_verify.quantities.x_probe__mutmut_21": "dtype dropped in np.asarray: only float arithmetic follows, same values (concatenated with the float bounds; extra=() is float64 already)",
-            "edema_verify.quantities.x_steady_quantities__mutmut_3": "dtype dropped in np.asarray: only float arithmetic follows, same values (R is converted again by sol.fields)",
-            "edema_verify.quantities.x_steady_quantities__mutmut_5": "dtype dropped in np.asarray: only float arithmetic follows, same values (R is converted again by sol.fields)",
-            "edema_verify.quantities.x_steady_quantities__mutmut_7": "the memo's attribute name on the answer: nothing else reads it",
-            "edema_verify.quantities.x_steady_quantities__mutmut_11": "the memo's attribute name on the answer: nothing else reads it",
-            "edema_verify.quantities.x_steady_quantities__mutmut_12": "the memo's attribute name on the answer: nothing else reads it"
-            },
-            "norms": {
-                    "edema_verify.norms.x_weighted_l2__mutmut_3": "dtype dropped in np.asarray: only float arithmetic follows, same values",
-                    "edema_verify.norms.x_weighted_l2__mutmut_5": "dtype dropped in np.asarray: only float arithmetic follows, same values",
-                    "edema_verify.norms.x_weighted_l2__mutmut_8": "dtype dropped in np.asarray: only float arithmetic follows, same values",
-                    "edema_verify.norms.x_weighted_l2__mutmut_10": "dtype dropped in np.asarray: only float arithmetic follows, same values",
-                    "edema_verify.norms.x_weighted_l2__mutmut_17": "dtype dropped in np.asarray: only float arithmetic follows, same values",
-                    "edema_verify.norms.x_weighted_l2__mutmut_19": "dtype dropped in np.asarray: only float arithmetic follows, same values",
-                    "edema_verify.norms.x_fit_order__mutmut_3": "dtype dropped in np.asarray: only float arithmetic follows, same values (np.log of the array)",
-                    "edema_verify.norms.x_fit_order__mutmut_5": "dtype dropped in np.asarray: only float arithmetic follows, same values (np.log of the array)",
-                    "edema_verify.norms.x_fit_order__mutmut_7": "dtype dropped in np.asarray: only float arithmetic follows, same values (np.log of the array)",
-                    "edema_verify.norms.x_fit_order__mutmut_9": "dtype dropped in np.asarray: only float arithmetic follows, same values (np.log of the array)",
-                    "edema_verify.norms.x_pairwise_orders__mutmut_3": "dtype dropped in np.asarray: only float arithmetic follows, same values (np.log of ratios)",
-                    "edema_verify.norms.x_pairwise_orders__mutmut_5": "dtype dropped in np.asarray: only float arithmetic follows, same values (np.log of ratios)",
-                    "edema_verify.norms.x_pairwise_orders__mutmut_7": "dtype dropped in np.asarray: only float arithmetic follows, same values (np.log of ratios)",
-                    "edema_verify.norms.x_pairwise_orders__mutmut_9": "dtype dropped in np.asarray: only float arithmetic follows, same values (np.log of ratios)"
-            }
-    },
+    # mutant name -> reason, per module, judged by hand: kept in pyproject.toml's table only (one place)
+    "equivalent": {},
 }
 
 #: repo directory -> directory inside the staged package
@@ -452,7 +388,7 @@ def main(argv=None) -> int:
                     help="print the built-in defaults as the [tool.edema-mutation] TOML table and exit")
     a = ap.parse_args(argv)
     if a.print_config:
-        print(config_toml(), end="")
+        print(config_toml(load_config()), end="")
         return 0
     modules = a.modules or cfg["default_modules"]
     bad = [m for m in modules if m not in cfg["modules"]]

@@ -965,6 +965,252 @@ def test_richardson_bars_are_inclusive():
     assert asym["p"] is True and est["p"] == 1.5 * 2.0 ** -20
 
 
+# ------------------------- certify: the memo, REUSE, history records and quantity_orders
+# (mutant names of the 2026-12 source: 870 mutants, tools/mutation.py --modules certify)
+
+class _Scripted:
+    """certify_steady with scripted differences: the probe, the quantities and
+    relative_differences of certify are replaced (``monkeypatch``) so that the difference between
+    the answers on N_c and N_f cells is d_k(N_c, N_f) = C_k·(N_c^−q_k − N_f^−q_k), times
+    ``boost[k][(N_c, N_f)]`` where given. With N powers of two and C_k, boost powers of two every
+    difference, ratio, estimate and prediction is a binary fraction, so ties are ties to the bit."""
+
+    def __init__(self, monkeypatch, C, q, boost=None):
+        from edema_verify import certify
+        self.C, self.q, self.boost, self.calls = C, q, boost or {}, []
+        monkeypatch.setattr(certify, "probe", lambda sol, extra=(): sol)
+        monkeypatch.setattr(certify, "steady_quantities", lambda sol, on: (sol, on))
+        monkeypatch.setattr(certify, "relative_differences", lambda a, b: self.diff(a[0], b[0]))
+
+    def cells(self, s):
+        return s.resolution["n"] * 2 ** s.resolution["level"]
+
+    def diff(self, coarse, fine):
+        Nc, Nf = self.cells(coarse), self.cells(fine)
+        return {k: self.C[k] * (Nc ** -self.q[k] - Nf ** -self.q[k]) * self.boost.get(k, {}).get((Nc, Nf), 1.0)
+                for k in self.C}
+
+    def __call__(self, n, level, guess):
+        self.calls.append((n, level))
+        return types.SimpleNamespace(resolution={"n": n, "level": level}, setup_time=0.0)
+
+    def certify(self, tol, **kw):
+        from edema_verify.certify import certify_steady
+        return certify_steady(types.SimpleNamespace(name="scripted"), None, tol, self, n0=8, order=2.0, **kw)
+
+
+def test_certify_steady_a_pair_at_exactly_four_times_its_prediction_agrees(monkeypatch):
+    """Kills certify.x_certify_steady__mutmut_200 (the agreement bound pair ≤ 4·prediction
+    tightened to <). p = N⁻², u = N⁻²/16 except that the pair's u difference is 4× the power
+    law: the triple (8, 16, 32) has ratio 4, est_p = 1.5·d₂/3 = 1.5/1024; at tol = 2 est_p/3.99²
+    the pair is (64, 128) (n_fin/(2 n_b) = 1/4), its u estimate 1.5·d₂/3 is exactly 4× the u
+    prediction est_u/16, which still agrees (module docstring: 'within ×4'), and every estimate
+    meets tol, so the pair is the answer; the mutant refines on to a triple."""
+    s = _Scripted(monkeypatch, C={"p": 1.0, "u": 2.0 ** -4}, q={"p": 2.0, "u": 2.0},
+                  boost={"u": {(64, 128): 4.0}})
+    est_p = 1.5 / 1024
+    sol = s.certify(2.0 * est_p / 3.99 ** 2)
+    est = sol.error_estimate
+    h = est["details"]["history"]
+    assert s.calls == [(8, 0), (8, 1), (8, 2), (64, 0), (64, 1)]
+    assert h[-1]["kind"] == "predicted pair" and h[-1]["agrees_with_prediction"] is True
+    assert (h[-1]["n"], h[-1]["level"]) == (64, 1) and est["details"]["grids"] == [64, 128]
+    assert est["u"] == 4.0 * (2.0 ** -4 * est_p / 16.0) and est["p"] == est_p / 16.0
+
+
+def test_certify_steady_quantity_orders_cap_the_triple_and_the_pair(monkeypatch):
+    """Kills certify.x_certify_steady__mutmut_263 (quantity_orders not passed to the triple's
+    richardson_estimates), _184 (the pair's cap looked up under None: a quantity's own order
+    ignored) and _189 (the pair's estimate SAFETY·d₂/(2^q − 2)). p = N⁻² (order 2), u = N⁻³ with
+    quantity_orders {u: 3}: on the triple (8, 16, 32) u's ratio 8 is trusted, est_u = 1.5·d₂/7
+    = 1.5/2^15 (capped at 4: 1.5·d₂/3). At a tighter tol the pair (64, 128) follows: est_p =
+    1.5·d₂/3 = 1.5/2^14 (= its prediction); u's own pair estimate 1.5·d₂/7 = 1.5/2^21 is below
+    its prediction/PAIR_SLACK = (1.5/2^15)/16/2, which is then the estimate (with the base cap,
+    1.5·d₂/3 = 3.5/2^21 would exceed it)."""
+    qo = {"u": 3.0}
+    s = _Scripted(monkeypatch, C={"p": 1.0, "u": 1.0}, q={"p": 2.0, "u": 3.0})
+    est = s.certify(1.5 / 1024, quantity_orders=qo).error_estimate
+    assert s.calls == [(8, 0), (8, 1), (8, 2)] and est["method"] == "richardson"
+    assert est["p"] == 1.5 / 1024 and est["u"] == 1.5 / 2 ** 15
+    s = _Scripted(monkeypatch, C={"p": 1.0, "u": 1.0}, q={"p": 2.0, "u": 3.0})
+    est = s.certify(2.0 * (1.5 / 1024) / 3.99 ** 2, quantity_orders=qo).error_estimate
+    assert s.calls == [(8, 0), (8, 1), (8, 2), (64, 0), (64, 1)]
+    assert est["method"].startswith("richardson (pair at the predicted grid")
+    assert est["p"] == 1.5 / 2 ** 14 and est["u"] == 1.5 / 2 ** 15 / 16 / 2
+    assert 1.5 * (7 / 2 ** 21) / 3 > est["u"] > 1.5 * (7 / 2 ** 21) / 7
+
+
+def _reuse_error(N):
+    """0.5 N⁻² + 3 N⁻³, with the first grid (23 cells) off the power law: ratio 2 on (23, 46, 92)."""
+    base = lambda N: 0.5 * N ** -2.0 + 3.0 * N ** -3.0
+    return base(46) + 2.0 * (base(46) - base(92)) if N == 23 else base(N)
+
+
+def test_certify_steady_reuses_a_level_3_grid_exactly_reuse_above_the_predicted_base():
+    """Kills certify.x_certify_steady__mutmut_59 (solved grids keyed by n·2·level: the level-3
+    grid filed as 138 cells, not 184) and _425 (the REUSE bar c ≤ 1.15 n_b tightened to <). With
+    n₀ = 23 the first triple is pre-asymptotic (ratio 2), the second (46, 92, 184) is, and at
+    tol = 2·ext/3.47³ its extrapolation predicts a triple ending at 184·3.47, base
+    ⌈184·3.47/4⌉ = 160, with REUSE·160 = 184.0 exactly: the solved 184-cell grid (23, level 3)
+    starts the new sequence (warm start of its refinements), 184/368/736, one solve fewer than
+    160/320/640. The history's n/level are relative to the sequence's first grid."""
+    from edema_verify.certify import REUSE
+    assert REUSE * 160 == 184.0
+    g = _Steady(_reuse_error)
+    sol = g.certify(2.0 * 1.8728094818090603e-06 / 3.47 ** 3, n0=23, extrapolate=True)
+    est = sol.error_estimate
+    h = est["details"]["history"]
+    assert h[1]["extrapolated_estimate"] == pytest.approx(1.8728094818090603e-06, rel=1e-9)
+    tol = 2.0 * 1.8728094818090603e-06 / 3.47 ** 3
+    assert 159.0 < 184 * (2.0 * h[1]["extrapolated_estimate"] / tol) ** (1.0 / 3.0) / 4.0 <= 160.0
+    assert [(n, lv) for n, lv, _ in g.calls] == [(23, lv) for lv in range(6)]
+    assert g.calls[4][2] is g.answers[3] and g.calls[5][2] is g.answers[4]
+    assert est["method"].startswith("richardson-extrapolated") and est["details"]["grids"] == [184, 368, 736]
+    assert [(x["n"], x["level"]) for x in h] == [(23, 2), (23, 3), (184, 2)]
+    assert est["relative"] <= tol
+
+
+def test_certify_steady_default_level_cap_is_n0_times_4096():
+    """Kills certify.x_certify_steady__mutmut_2 (max_level's default 12 raised to 13: the cap
+    doubled to n₀·2^13). An exact order-2 sequence (e = 0.5 N⁻²) whose first triple predicts a
+    60000-cell grid is refused up front with n₀ = 10 and the default cap 10·2^12 = 40960."""
+    from edema_verify.certify import certify_steady
+    from edema_verify.errors import ConvergenceError
+    v = _Steady(lambda N: 0.5 * N ** -2.0).certify(1.0).error_estimate["relative"]
+    g = _Steady(lambda N: 0.5 * N ** -2.0)
+    with pytest.raises(ConvergenceError, match=r"needs about 60000 cells, beyond the 40960 allowed"):
+        certify_steady(types.SimpleNamespace(name="synthetic"), g.scene, 2.0 * v * (40 / 60000.0) ** 2, g,
+                       n0=10, order=2.0)
+    assert len(g.calls) == 3
+
+
+class _Bumped(_Steady):
+    """_Steady with p multiplied by 1 + (0.5/N)·exp(−((R − 0.3)/1e-6)²): a first-order local error
+    (ratio 2, never asymptotic) that no default probe point (multiples of 1/32, the layer bound
+    0.2) comes near."""
+
+    def __call__(self, n, level, guess):
+        sol = super().__call__(n, level, guess)
+        inner, N = sol.interpolant, n * 2 ** level
+
+        def interp(R):
+            out = dict(inner(R))
+            out["p"] = out["p"] * (1.0 + 0.5 / N * np.exp(-((np.asarray(R) - 0.3) / 1e-6) ** 2))
+            return out
+        sol.interpolant = interp
+        return sol
+
+
+def test_certify_steady_extra_points_join_every_probe():
+    """Kills certify.x_certify_steady__mutmut_8 (extra_points dropped from the evaluator: the
+    differences taken on the default probe only). The local error at R = 0.3 is invisible to the
+    default probe, where the sequence certifies on its first triple; with extra_points = (0.3,)
+    it is seen, never asymptotic, and refinement runs into the cap (10·2³ cells)."""
+    from edema_verify.certify import certify_steady
+    from edema_verify.errors import ConvergenceError
+    be = types.SimpleNamespace(name="synthetic")
+    g = _Bumped(lambda N: 0.5 * N ** -2.0)
+    sol = certify_steady(be, g.scene, 1e-3, g, n0=10, order=2.0, max_level=3)
+    assert g.grids() == [10, 20, 40] and sol.error_estimate["relative"] <= 1e-3
+    g = _Bumped(lambda N: 0.5 * N ** -2.0)
+    with pytest.raises(ConvergenceError, match=r"needs about 160 cells, beyond the 80 allowed"):
+        certify_steady(be, g.scene, 1e-3, g, n0=10, order=2.0, max_level=3, extra_points=(0.3,))
+    assert g.grids() == [10, 20, 40, 80]
+
+
+class _Counted(_Steady):
+    """_Steady whose answers log every call of their own interpolant: (cells, the points asked for)."""
+
+    def __init__(self, eu):
+        super().__init__(eu)
+        self.evaluations = []
+
+    def __call__(self, n, level, guess):
+        sol = super().__call__(n, level, guess)
+        inner, N = sol.interpolant, n * 2 ** level
+
+        def interp(R):
+            self.evaluations.append((N, np.asarray(R).shape, np.asarray(R, dtype=float).tobytes()))
+            return inner(R)
+        sol.interpolant = interp
+        return sol
+
+
+def test_certify_steady_evaluates_each_answer_once_per_point_set():
+    """Kills certify.x_certify_steady__mutmut_53, _54 (the answers' interpolants not wrapped in
+    _Memo: the getattr of 'interpolant' misspelt). Module docstring: while an answer is certified
+    its evaluations are kept per point set, so the differences, the extrapolations built on it and
+    their periphery searches evaluate each answer once per probe. On the extrapolated route the
+    middle answer of the triple is the fine answer of one extrapolation and the coarse one of the
+    next, both evaluated on the same probe and periphery points: without the memo those are
+    evaluated twice. The answer returned is the same either way."""
+    e = lambda N: 0.5 * N ** -2.0 + 3.0 * N ** -3.0
+    g = _Counted(e)
+    sol = g.certify(1.0, extrapolate=True)
+    assert sol.error_estimate["method"].startswith("richardson-extrapolated")
+    assert len(g.evaluations) > 3 and len(set(g.evaluations)) == len(g.evaluations)
+    assert all(callable(a.interpolant) and not hasattr(a.interpolant, "release") for a in g.answers)
+
+
+def test_memo_evaluates_each_point_set_once_as_floats_and_read_only():
+    """Kills certify.xǁ_Memoǁ__call____mutmut_3 (the points not converted to float: [0, 1] and
+    [0.0, 1.0] cached as different keys and the interpolant handed integers) and _13 (the cached
+    arrays left writeable: a caller editing one would corrupt every later evaluation of that
+    answer during certification). release() puts the plain interpolant back."""
+    from edema_verify.certify import _Memo
+    seen = []
+
+    def interp(R):
+        seen.append(R.dtype)
+        return {"u": 2.0 * R, "p": R + 1.0}
+    sol = types.SimpleNamespace(interpolant=interp)
+    m = _Memo(sol)
+    assert sol.interpolant is m
+    a = m([0, 1])
+    b = m(np.array([0.0, 1.0]))
+    assert seen == [np.float64] and b is a and a["u"].tolist() == [0.0, 2.0]
+    assert not a["u"].flags.writeable and not a["p"].flags.writeable
+    with pytest.raises(ValueError):
+        a["p"][0] = 5.0
+    m.release()
+    assert sol.interpolant is interp
+
+
+def test_certify_dynamic_time_cut_is_at_most_sixteen_and_reuses_the_tight_run():
+    """Kills certify.x_certify_dynamic__mutmut_155 (the time estimate SAFETY·d·17/15 instead of
+    16/15: error ∝ rtol, so rtol/16 leaves 1/16 of it, d = 15/16 of the error), _222 (the rtol
+    cut min(16, …) instead of min(1/16, …): a time error barely over its share cut by 0.34 only)
+    and _237 (the rtol/16 run not recognised as the new answer: solved again). Time error
+    4·rtol: at rtol = 0.05 tol the total just exceeds tol, 0.5(tol − space)/time = 0.34 > 1/16,
+    so rtol is cut by 1/16 exactly, the rtol/16 run already made is the answer, and only its own
+    rtol/16 check is solved; the time estimate is 1.5·16/15 × that pair's difference."""
+    from edema_verify.quantities import dynamic_quantities, probe, relative_differences, worst
+    g = _DynamicGrids(lambda N: 0.5 * N ** -2.0, lambda rtol: 4.0 * rtol)
+    tol = 1e-3
+    r0 = 0.05 * tol
+    sol = g.certify(tol)
+    d, h = sol.error_estimate["details"], sol.error_estimate["details"]["history"]
+    space, t1 = h[0], h[1]
+    assert t1["estimate"] > tol and 0.5 * (tol - space["estimate"]) / t1["time_estimate"] > 1.0 / 16.0
+    assert g.calls == [(8, 0, r0), (8, 1, r0), (8, 2, r0), (8, 2, r0 / 16.0), (8, 2, r0 / 256.0)]
+    assert sol is g.answers[3] and d["rtol"] == r0 / 16.0
+    t = [0.5, 1.0, 2.0]
+    Q = lambda s, on: dynamic_quantities(s, probe(on), t)
+    dt = relative_differences(Q(g.answers[3], g.answers[3]), Q(g.answers[4], g.answers[3]))
+    assert d["time"] == pytest.approx(1.5 * 16.0 / 15.0 * worst(dt), rel=1e-12)
+    assert sol.error_estimate["relative"] <= tol
+
+
+def test_certify_dynamic_records_its_times_as_floats():
+    """Kills certify.x_certify_dynamic__mutmut_7 (times not converted to float: integer times
+    published as [1, 2] in the record's JSON)."""
+    from edema_verify.certify import certify_dynamic
+    g = _DynamicGrids(lambda N: 0.5 * N ** -2.0)
+    sol = certify_dynamic(types.SimpleNamespace(name="synthetic"), g.scene, 1e-2, g, n0=8, order=2.0, times=[1, 2])
+    times = sol.error_estimate["details"]["times"]
+    assert times == [1.0, 2.0] and all(type(x) is float for x in times)
+
+
 # ------------------------------------------------------------------------------------- exact
 
 LAM_E, MU_E = 2.3, 0.7         # λ + 2μ = 3.7

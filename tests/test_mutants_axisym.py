@@ -523,3 +523,181 @@ def test_sealed_boundary_has_no_outflow_and_p_is_Y():
     np.testing.assert_allclose(f["p"], 0.7, rtol=1e-10)
     assert np.max(np.abs(s.eval(probe(s))["u"])) <= 1e-10
     assert s.balance()["mismatch"] <= 1e-10
+
+
+# ---- second round (fresh 200-mutant sample of 2026-12-25) ------------------------------------------
+def test_auto_solver_limit_is_inclusive():
+    """Kills x_solve_spd__mutmut_21 (``<`` for ``<=``): "auto" keeps SuperLU for a system of exactly
+    ``direct_max`` unknowns and goes iterative one unknown above it."""
+    import scipy.sparse as sp
+    n = 40
+    A = sp.diags([-1.0, 2.5, -1.0], [-1, 0, 1], shape=(n, n), format="csr")
+    b = np.ones(n)
+    assert axisym.solve_spd(A, b, "auto", direct_max=n)[1] == "superlu"
+    x, used = axisym.solve_spd(A, b, "auto", direct_max=n - 1)
+    assert used == "pyamg-cg" and np.linalg.norm(A @ x - b) <= 1e-11 * np.linalg.norm(b)
+
+
+def test_per_degree_settings():
+    """Kills xǁAxisymBackendǁ__init____mutmut_53 (the outflow's order 5) and _97 (P3 with P2's settings):
+    P2 states the theoretical orders of its values (k + 1 = 3) and outflow (2k = 4) for Richardson, the
+    other degrees none; P3/P4 certify from n = 2 up to level 4, P1/P2 from n = 4 up to level 5."""
+    assert AxisymBackend(2).quantity_orders == {"p": 3.0, "u": 3.0, "f": 3.0, "outflow": 4.0}
+    for k in (1, 3, 4):
+        assert AxisymBackend(k).quantity_orders == {}
+    for k, (n0, top) in ((1, (4, 5)), (2, (4, 5)), (3, (2, 4)), (4, (2, 4))):
+        be = AxisymBackend(k)
+        assert (be.tol_n, be.max_level) == (n0, top), k
+
+
+def test_tol_driver_records_its_times(monkeypatch):
+    """Kills xǁAxisymBackendǁ_solve_tol__mutmut_144 (solve_time None): the certified answer carries the
+    setup time of every level it solved and the rest of the driver's wall time as its solve time."""
+    be, fake = AxisymBackend(2), _FakeCertify(1, (0, 1))
+    _driver(monkeypatch, be, fake)
+    import time
+    t0 = time.perf_counter()
+    sol = be._solve_tol(scene(), tol=1.0)
+    wall = time.perf_counter() - t0
+    assert sol is fake.sols[-1] and sol.setup_time > fake.sols[0].setup_time > 0.0     # every level's setup
+    assert isinstance(sol.solve_time, float) and 0.0 <= sol.solve_time <= wall
+    assert sol.setup_time + sol.solve_time <= wall
+
+
+def test_a_copy_of_an_answer_says_its_linear_solves_were_verified(sol):
+    """Kills xǁAxisymSolutionǁ__init____mutmut_1 and _2 (the default message spelled otherwise): an answer
+    built from verified vectors without a message (as the kit's plug-ins and the unrecovered copies are)
+    says the linear solves were verified by residual."""
+    assert copy_unrecovered(sol).message == "linear solves verified by residual"
+
+
+def test_the_prefetched_recovery_is_the_one_used():
+    """Kills xǁMeridianSystemǁpatch_recovery__mutmut_5 (the background job never collected): the recovery
+    started in a background thread is the one the answer uses (built once), and equals one built anew."""
+    sc = scene()
+    m = axisym.mesh_for(sc, 2, 1)
+    sy = axisym.MeridianSystem(sc, m, 2, True)
+    sy.prefetch_recovery()
+    job = sy._recovery_job
+    R = sy.patch_recovery()
+    assert R is job.result() and "_recovery_job" not in sy.__dict__
+    fresh = axisym.MeridianSystem(sc, m, 2, True).patch_recovery()
+    v = np.sin(3 * sy.bp.doflocs[0]) * np.cos(2 * sy.bp.doflocs[1])
+    np.testing.assert_array_equal(R.nodal(v, +1), fresh.nodal(v, +1))
+
+
+def test_balance_mismatch_is_relative_to_the_largest_possible_inflow(sol):
+    """Kills xǁAxisymSolutionǁbalance__mutmut_41 and _44 (the scale's product turned into quotients): the
+    mismatch is |inflow − outflow| over (1/4π)∫ Lp Ȳ dV + |inflow| (small strain, J = 1), which for the
+    unit ball with one lesion of radius a is (Ȳ/3)(Lp_t (1 − a³) + Lp_l a³) + |inflow|; checked on a
+    perturbed state, where the two sides differ."""
+    s = sol
+    wrong = AxisymSolution(s.scene, s.backend, s.system, s.xu, s.xp + 0.05, resolution=s.resolution,
+                           setup_time=0.0, solve_time=0.0, backward_error=s.backward_error, diagnostics=s.diagnostics)
+    b = wrong.balance()
+    sc = s.scene
+    a = sc.lesions[0].radius
+    scale = sc.Y / 3.0 * (sc.Lp_tissue * (1 - a ** 3) + sc.lesions[0].Lp * a ** 3) + abs(b["inflow"])
+    assert abs(b["inflow"] - b["outflow"]) > 1e-3 * scale
+    assert b["mismatch"] == pytest.approx(abs(b["inflow"] - b["outflow"]) / scale, rel=1e-4)
+    assert s.balance()["mismatch"] <= 1e-12                      # the answer itself balances
+
+
+def test_boundary_flux_is_evaluated_at_the_facet_quadrature_points(monkeypatch):
+    """Kills xǁAxisymSolutionǁ_boundary_flux__mutmut_12 (the points located in the P2 geometry of a P3
+    mesh): the recovered flux through r = 1 is evaluated exactly at the outer facets' quadrature points."""
+    s = AxisymBackend(3).solve(scene(), n=1, level=0)
+    seen = []
+    real = s._at
+
+    def spy(elem, ref):
+        e = real(elem, ref)
+        seen.append((e["rho"], e["z"]))
+        return e
+    monkeypatch.setattr(s, "_at", spy)
+    s._boundary_flux()
+    rho, z = seen[-1]
+    sy = s.system
+    np.testing.assert_allclose(rho, sy.rho_f.ravel(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(z, sy.z_f.ravel(), rtol=0, atol=1e-12)
+
+
+def test_near_axis_hoop_in_curved_elements(sol):
+    """Kills xǁAxisymSolutionǁ_half_rho_derivative__mutmut_56 (the map's Jacobian at (η, η)): in the curved
+    elements at the poles of the outer and the lesion circles, the unrecovered hoop strain below ρ = CENTRE
+    is ∂ρu_ρ at (ρ/2, z) in the same element."""
+    s = copy_unrecovered(sol)
+    lz = s.scene.lesions[0].centre[2]
+    a = s.scene.lesions[0].radius
+    z = np.array([0.985, -0.985, lz + a + 0.01, lz + a - 0.01, lz - a + 0.01, lz - a - 0.01])
+    rho = np.full(z.size, 0.3 * axisym.physics.CENTRE)
+    elem, _ = s._locate(rho, z)
+    affine = s.mesh._cache[("tree", True)][2]
+    assert not np.all(affine[elem])                                # some of these elements are curved
+    e, half = s.eval_rz(rho, z), s.eval_rz(rho / 2, z)
+    np.testing.assert_allclose(e["hoop"], half["du_rho_drho"], rtol=1e-9, atol=1e-14)
+
+
+def test_a_moved_copy_of_a_refined_mesh_keeps_its_multigrid_levels(sol):
+    """Kills xǁMeridianSystemǁprolongations__mutmut_142 (the scene not handed to _parents): a mesh with the
+    same triangles as the scene's level-1 mesh but no refinement record (the deformed mesh) still finds its
+    coarser level, so its hierarchy has the same prolongations (P2 → P1, level 1 → 0)."""
+    sy = sol.system
+    moved = axisym.MeridianSystem(sol.scene, sol.deformed_mesh(), 2, True)
+    assert "parent" not in moved.mesh._cache
+    P, Q = sy.prolongations(sy.Ip, 1), moved.prolongations(moved.Ip, 1)
+    assert len(P) == len(Q) == 2
+    assert [p.shape for p in P] == [q.shape for q in Q]
+
+
+def test_amg_near_nullspace_is_each_components_constant(monkeypatch):
+    """Kills xǁMeridianSystemǁsolve_small__mutmut_55 (comp != 0 for == 0): the smoothed-aggregation solver
+    of the u block is given the constants of u_ρ and of u_z as its near-nullspace, one column each."""
+    sc = scene()
+    sy = axisym.MeridianSystem(sc, axisym.mesh_for(sc, 1, 0), 2, True)
+    seen = []
+    real = axisym.solve_spd
+
+    def spy(A, b, solver="auto", near_null=None, **kw):
+        seen.append(near_null)
+        return real(A, b, solver, near_null, **kw)
+    monkeypatch.setattr(axisym, "solve_spd", spy)
+    sy.solve_small("amg")
+    B = seen[-1]
+    comp = sy.Iu % 2
+    np.testing.assert_array_equal(B, np.stack([comp == 0, comp == 1], axis=1).astype(float))
+
+
+def test_finite_strain_jacobian_does_not_depend_on_the_chunking(monkeypatch):
+    """Kills xǁMeridianSystemǁjacobian__mutmut_111 (the up tangent taken over every element instead of the
+    chunk's): assembled over chunks of 16 elements, the finite-strain Jacobian equals the one-chunk one."""
+    from edema_verify.backends import assembly
+    sc = scene("finite", Y=2.0)
+    s = AxisymBackend(2).solve(sc, n=1, level=0)
+    sy = s.system
+    one = sy.jacobian(s.xu, s.xp)
+    assert sy.mesh.nel > 16
+    real = assembly._chunks
+    monkeypatch.setattr(assembly, "_chunks", lambda nel, size=16: real(nel, 16))
+    many = sy.jacobian(s.xu, s.xp)
+    for k in one:
+        d = (one[k] - many[k]).tocoo()
+        assert (np.max(np.abs(d.data)) if d.nnz else 0.0) <= 1e-13 * np.max(np.abs(one[k].data)), k
+
+
+def test_continuation_builds_the_system_of_each_loaded_scene():
+    """Kills xǁMeridianSystemǁsolve_finite__mutmut_35 (the full-load system handed to every continuation
+    step): Ȳ = 8 needs load continuation, and each step's system is built for its own, smaller load."""
+    sc = LesionScene.off_centre(a=0.2, d=0.3, Lp_lesion=1000.0, Lp_tissue=0.1, gamma=100.0, Y=8.0,
+                                kinematics="finite")
+    mesh = axisym.mesh_for(sc, 3, 0)
+    sy = axisym.MeridianSystem(sc, mesh, 2, True)
+    built = []
+
+    def make(s):
+        built.append(s.Y)
+        return axisym.MeridianSystem(s, mesh, 2, True)
+    xu, xp, info = sy.solve_finite(make)
+    assert info["continuation"] and info["continuation"][-1] == 1.0
+    assert all(0.0 < y <= 8.0 for y in built) and any(y < 8.0 for y in built)
+    assert sy.admissible(xu, xp)

@@ -297,18 +297,23 @@ class CollocationBackend(Backend):
         result with solve_bvp's fields (x, y, sol, niter, status, message, rms_residuals);
         raises ConvergenceError if it does not converge (the caller checks the collocation
         defect and the boundary residual as for any fixed-mesh solve)."""
-        from scipy.integrate import _bvp
         from types import SimpleNamespace
         n, m = y0h.shape
         S = prob.S
         pinv = np.linalg.pinv
         Bm = np.identity(n) - pinv(S) @ S
         D = pinv(np.identity(n) - S)
-        fun, bc, fjac, bjac = _bvp.wrap_functions(prob.fun, prob.bc, prob.fun_jac, prob.bc_jac, 0, x[0], S, D,
-                                                  float)
         h = np.diff(x)
         p = np.empty(0)
-        col_fun, factor = _system(n, m, fun, bc, fjac, bjac, x, h, prob.nl)
+        try:                                     # scipy's private solve_bvp internals (scipy >= 1.11)
+            from scipy.integrate import _bvp
+            _bvp.collocation_fun, _bvp.create_spline                      # used below: present in this scipy
+            fun, bc, fjac, bjac = _bvp.wrap_functions(prob.fun, prob.bc, prob.fun_jac, prob.bc_jac, 0, x[0], S, D,
+                                                      float)
+            col_fun, factor = _system(n, m, fun, bc, fjac, bjac, x, h, prob.nl)
+        except (ImportError, AttributeError, TypeError) as exc:   # another scipy: the caller re-solves instead
+            raise ConvergenceError(f"collocation: this scipy's solve_bvp internals differ ({exc}); "
+                                   "the certificate re-solves with solve_bvp") from None
         y = np.array(y0h, dtype=float)
         y[:, 0] = Bm @ y[:, 0]
         prob.deadline = clock[1]

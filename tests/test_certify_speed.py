@@ -126,3 +126,27 @@ def test_permuted_banded_products_and_solves_are_in_the_matrix_own_order():
     v = rng.standard_normal(n)
     np.testing.assert_allclose(A @ v, M @ v, rtol=0, atol=1e-12)
     np.testing.assert_allclose(_BandedLU(A).solve(v), np.linalg.solve(M, v), rtol=0, atol=1e-10)
+
+
+def test_fixed_mesh_newton_without_scipys_internals_falls_back_to_solve_bvp(monkeypatch):
+    """The certificate's Newton uses private solve_bvp internals; where they differ (simulated: the banded
+    system cannot be built from them) it is a ConvergenceError naming why, and the certified path
+    re-solves on the bisected mesh with solve_bvp: the same answer and estimate."""
+    from edema_verify.backends import collocation
+    from edema_verify.errors import ConvergenceError
+    be = collocation.CollocationBackend()
+    sc = named_scene("fig3")
+    ref = be.solve(sc, tol=1e-5)
+    clock = be._deadline(None)
+    prob, r, _ = be._solve_robust(sc, be.initial_mesh(sc), 1e-4, be.max_nodes, False, clock)
+
+    def missing(*args, **kw):
+        raise AttributeError("module 'scipy.integrate._bvp' has no attribute 'compute_jac_indices'")
+    monkeypatch.setattr(collocation, "_system", missing)
+    with pytest.raises(ConvergenceError, match="solve_bvp internals differ"):
+        be._fixed_newton(prob, r.x, r.y, clock)
+    again = be.solve(sc, tol=1e-5)
+    R = np.linspace(0, 1, 41)
+    np.testing.assert_allclose(again.eval(R)["p"], ref.eval(R)["p"], rtol=0, atol=1e-9)
+    assert again.error_estimate["relative"] == pytest.approx(ref.error_estimate["relative"], rel=1e-3)
+    assert again.error_estimate["relative"] <= 1e-5

@@ -7,6 +7,7 @@ integrals, exact power laws), and its docstring names the mutants it kills (mutm
 λ + 2μ = 1 and other coincidences under which a wrong operator gives the right number.
 """
 import math
+import re
 import types
 
 import numpy as np
@@ -1783,3 +1784,141 @@ def test_spectral_tol_estimate_follows_its_formula():
     for k, v in change.items():
         r = tr * (N / Nc) ** (1.5 if k in DISPLACEMENT_VALUES else 2.0)
         assert sol.error_estimate[k] == pytest.approx(max(SAFETY * v * r / (1 - r), noise), rel=1e-6), k
+
+
+# ---- spectral, second round (fresh 400-mutant sample of 2026-12-25) --------------------------------
+def test_spectral_tol_estimate_follows_its_formula_at_a_large_tail_ratio():
+    """Kills backends.spectral.xǁSpectralBackendǁ_solve_tol__mutmut_121 ((1 + r) for (1 − r)): at tol 1e-2
+    the accepted pair (N₀ = 12, N = 16) has tail ratio r ≈ 0.05, so the geometric remainder
+    SAFETY·c_k·r_k/(1 − r_k) differs from the mutant's by 10 % (at 1e-8, r ≈ 1e-6 hides it)."""
+    from edema_verify.api import get_backend
+    from edema_verify.backends.spectral import DISPLACEMENT_VALUES
+    from edema_verify.certify import SAFETY
+    from edema_verify.quantities import probe, relative_differences, steady_quantities
+    from edema_verify.scene import named_scene
+    be = get_backend("spectral")
+    sc = named_scene("fig3")
+    sol, _ = _spectral_tol(sc, 1e-2)
+    d = sol.error_estimate["details"]
+    N, Nc = sol.resolution["points_per_piece"], d["coarse_n"]
+    coarse = be._solve(sc, Nc)
+    tr = sol._decay[1] / coarse._system.decay(coarse._coef)[1]
+    assert tr * (N / Nc) ** 2 > 0.01
+    P = probe(sol)
+    change = relative_differences(steady_quantities(coarse, P), steady_quantities(sol, P))
+    noise = 2.0 * np.finfo(float).eps * N * N
+    for k, v in change.items():
+        r = tr * (N / Nc) ** (1.5 if k in DISPLACEMENT_VALUES else 2.0)
+        assert sol.error_estimate[k] == pytest.approx(max(SAFETY * v * r / (1 - r), noise), rel=1e-6), k
+
+
+def test_spectral_plateau_names_exactly_the_three_solves_that_showed_it():
+    """Kills backends.spectral.xǁSpectralBackendǁ_solve_tol__mutmut_184, _185 (the plateau rule from four
+    changes on), _191 (the change compared with history[-3]) and _199 (the pairs' separator): at tol 1e-16
+    the third change (N = 52) is above a quarter of the second, so the solve stops there and names the
+    three (N, change) pairs."""
+    from edema_verify.errors import ConvergenceError
+    from edema_verify.api import get_backend
+    from edema_verify.scene import named_scene
+    with pytest.raises(ConvergenceError) as exc:
+        get_backend("spectral")._solve_tol(named_scene("fig3", kinematics="small"), 1e-16)
+    msg = str(exc.value)
+    pairs = msg.split("(N, change): ")[1]
+    assert re.fullmatch(r"\(\d+, [0-9.e+-]+\)(, \(\d+, [0-9.e+-]+\)){2}", pairs), pairs
+
+
+def test_spectral_near_rounding_without_a_rounding_measure(monkeypatch):
+    """Kills backends.spectral.xǁSpectralBackendǁ_solve_tol__mutmut_146 (a quantity without a rounding
+    measure read as None) and _150 (the final test on None): near the rounding level the estimate is
+    floored by ROUNDING_SAFETY × the rounding measure; when that measure is unavailable (the factorisation
+    failed: rounding() returns {}) the geometric estimate stands and the answer is still certified."""
+    from edema_verify.api import get_backend
+    from edema_verify.backends.spectral import SpectralBackend
+    from edema_verify.scene import named_scene
+    be = get_backend("spectral")
+    sc = named_scene("fig3", kinematics="small")
+    ref = be._solve_tol(sc, 1e-11)
+    assert 1e-11 < 1e3 * np.finfo(float).eps * ref.resolution["points_per_piece"] ** 3   # the rounding branch
+    monkeypatch.setattr(SpectralBackend, "rounding", staticmethod(lambda sol, P: {}))
+    sol = be._solve_tol(sc, 1e-11)
+    assert sol.error_estimate["relative"] <= 1e-11
+    assert sol.resolution == ref.resolution
+    for k, v in sol.error_estimate.items():
+        if isinstance(v, float) and k != "relative":
+            assert v <= ref.error_estimate[k], k                   # no rounding floor raised it
+
+
+def test_spectral_rounding_measure_is_relative_to_each_scale():
+    """Kills backends.spectral.xǁSpectralBackendǁrounding__mutmut_52 (the outflow's change multiplied by
+    its scale): the rounding measure is the change one more Newton correction makes, relative to each
+    quantity's scale, the outflow's included."""
+    from dataclasses import replace
+    from edema_verify.api import get_backend
+    from edema_verify.newton import _factor
+    from edema_verify.quantities import probe, steady_quantities
+    from edema_verify.scene import named_scene
+    be = get_backend("spectral")
+    sol = be._solve(named_scene("fig3", gamma=0.3), 24)
+    P = probe(sol)
+    rnd = be.rounding(sol, P)
+    sysm, x = sol._system, sol._x
+    dx = -_factor(sysm.jacobian(x), 0).solve(sysm.residual(x))
+    other = replace(sol, interpolant=sysm.evaluator(x + dx))
+    q = steady_quantities(sol, P)
+    assert q.scales["outflow"] < 0.5                              # a scale far enough from 1 to tell
+    want = abs(q.scalars["outflow"] - other.outflow()) / q.scales["outflow"]
+    assert rnd["outflow"] == pytest.approx(want, rel=1e-6, abs=1e-18)
+
+
+def test_spectral_admissibility_needs_a_positive_radial_stretch():
+    """Kills backends.spectral.xǁSpectralSystemǁadmissible__mutmut_22 (the f′ > 0 test dropped): a state
+    whose displacement drops steeply at one node (f′ = 1 + u′ ≤ 0 next to it) while f/R = 1 + u/R stays
+    positive is not admissible."""
+    from edema_verify.api import get_backend
+    from edema_verify.scene import named_scene
+    sol = get_backend("spectral")._solve(named_scene("fig3"), 16)
+    sysm, x = sol._system, sol._x.copy()
+    assert sysm.admissible(x)
+    X = x.reshape(sysm.m, 2, sysm.n)
+    piece, node = sysm.m - 1, sysm.n // 2
+    X[piece, 0, node] -= 0.3                                       # u/R there drops by about 0.5
+    y = X.reshape(-1)
+    Xy = y.reshape(sysm.m, 2, sysm.n)
+    et = Xy[:, 0] * sysm.invR
+    if sysm.centre:
+        et[0, 0] = 0.0
+    assert np.all(et > -1.0)                                       # f/R > 0 everywhere
+    assert np.any(np.matmul(sysm.D, Xy[:, 0, :, None]) <= -1.0)    # f' <= 0 next to the node
+    assert not sysm.admissible(y)
+
+
+def test_spectral_rounding_floor_above_tol_is_never_accepted(monkeypatch):
+    """Kills backends.spectral.xǁSpectralBackendǁ_solve_tol__mutmut_150 (the final test on None, i.e. 0):
+    when the rounding measure floors the estimate above tol the answer is not accepted; with a measure
+    of tol itself (floor 4 tol) no N certifies, and the solve fails loudly instead of returning."""
+    from edema_verify.api import get_backend
+    from edema_verify.backends.spectral import SpectralBackend
+    from edema_verify.errors import ConvergenceError
+    from edema_verify.scene import named_scene
+    tol = 1e-11
+    monkeypatch.setattr(SpectralBackend, "rounding", staticmethod(lambda sol, P: _all_keys(tol)))
+    with pytest.raises(ConvergenceError, match="not reached"):
+        get_backend("spectral")._solve_tol(named_scene("fig3", kinematics="small"), tol)
+
+
+def _all_keys(v):
+    from edema_verify.quantities import AT_KEYS, PERIPHERY
+    return {k: v for k in (*AT_KEYS, *PERIPHERY, "outflow")}
+
+
+def test_spectral_pair_without_geometric_decay_is_refined_not_certified(monkeypatch):
+    """Kills backends.spectral.xǁSpectralBackendǁ_solve_tol__mutmut_123 (``or`` for ``and``: a pair with no
+    estimate taken as certified): with tails that do not fall from one N to the next (every tail ratio
+    above 1/2) no pair gives an estimate, N grows, and the solve fails loudly at the plateau or at N_MAX."""
+    from edema_verify.api import get_backend
+    from edema_verify.backends.spectral import SpectralSystem
+    from edema_verify.errors import ConvergenceError
+    from edema_verify.scene import named_scene
+    monkeypatch.setattr(SpectralSystem, "decay", lambda self, coef: (0.5, 1e-3, False))
+    with pytest.raises(ConvergenceError, match="not reached"):
+        get_backend("spectral")._solve_tol(named_scene("fig3", kinematics="small"), 1e-8)

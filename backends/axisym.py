@@ -74,9 +74,10 @@ the periphery maxima faster and less regularly, so ``certify_order`` is 3.5 and 
 ≥ 1). Their errors sit at the lesion: n = 2 and n = 5 give the same errors, so P3/P4 use n = 2
 and a/4 at the circle (``lesion_cells``). The periphery floor applies only where the last ratio
 exceeds 2^(q+½) (a crossing), at ``MAX_FLOOR_HO`` × the last difference. P4 small strain certifies
-1e-6 at n = 2, level 3 (2.8e5 unknowns) in 14 s at load 2.7 (estimate ÷ true error 1.8–9.8 over
-every quantity); finite strain in 138 s (the coupled Newton: SuperLU on the nonsymmetric Jacobian
-and its pointwise-tangent assembly). P3 certifies 1e-5 at level 4 (6.2e5 unknowns, estimate 7.7e-7,
+1e-6 at n = 2, level 3 (2.8e5 unknowns) in 6.4–7.6 s on a quiet machine (estimate ÷ true error
+1.8–9.8 over every quantity; each level's gradient recovery is built in a background thread while
+its linear solves run, :meth:`MeridianSystem.prefetch_recovery`); finite strain in 46 s (the coupled
+Newton: SuperLU on the nonsymmetric Jacobian and its pointwise-tangent assembly). P3 certifies 1e-5 at level 4 (6.2e5 unknowns, estimate 7.7e-7,
 ÷ true error 1.15–2.93) in 38 s; on the n = 4, a/3 meshes its principal compressive stress maximum
 stalled near 1e-6 (true error 1.9e-6 → 1.2e-6 from level 2 to 3 while the difference was 7.7e-7),
 so P3 is offered for tolerances down to 1e-5 only.

@@ -1764,17 +1764,21 @@ def test_spectral_tol_estimate_follows_its_formula():
     estimate of each quantity is SAFETY·c_k·r_k/(1 − r_k), r_k = (t_N/t_N₀)(N/N₀)^κ_k, from the
     change c_k between the coarse and the accepted answer (docstring), recomputed here from a
     fresh coarse solve."""
+    from edema_verify.scene import named_scene
+    sol, setups = _spectral_tol(named_scene("fig3"), 1e-8)
+    assert len(setups) == 2
+    _check_spectral_estimate_formula(sol)
+
+
+def _check_spectral_estimate_formula(sol):
+    """The accepted answer's estimates recomputed from a fresh coarse solve (docstring of _solve_tol);
+    returns the largest tail ratio r_k."""
     from edema_verify.api import get_backend
     from edema_verify.backends.spectral import DISPLACEMENT_VALUES
     from edema_verify.certify import SAFETY
     from edema_verify.quantities import probe, relative_differences, steady_quantities
-    from edema_verify.scene import named_scene
-    be = get_backend("spectral")
-    sc = named_scene("fig3")
-    sol, setups = _spectral_tol(sc, 1e-8)
     d = sol.error_estimate["details"]
-    assert len(setups) == 2
-    coarse = be._solve(sc, d["coarse_n"])
+    coarse = get_backend("spectral")._solve(sol.scene, d["coarse_n"])
     N, Nc = sol.resolution["points_per_piece"], d["coarse_n"]
     tr = sol._decay[1] / coarse._system.decay(coarse._coef)[1]
     assert d["tail_ratio"] == pytest.approx(tr * (N / Nc) ** 2, rel=1e-9)
@@ -1784,6 +1788,7 @@ def test_spectral_tol_estimate_follows_its_formula():
     for k, v in change.items():
         r = tr * (N / Nc) ** (1.5 if k in DISPLACEMENT_VALUES else 2.0)
         assert sol.error_estimate[k] == pytest.approx(max(SAFETY * v * r / (1 - r), noise), rel=1e-6), k
+    return tr * (N / Nc) ** 2
 
 
 # ---- spectral, second round (fresh 400-mutant sample of 2026-12-25) --------------------------------
@@ -1791,25 +1796,9 @@ def test_spectral_tol_estimate_follows_its_formula_at_a_large_tail_ratio():
     """Kills backends.spectral.xǁSpectralBackendǁ_solve_tol__mutmut_121 ((1 + r) for (1 − r)): at tol 1e-2
     the accepted pair (N₀ = 12, N = 16) has tail ratio r ≈ 0.05, so the geometric remainder
     SAFETY·c_k·r_k/(1 − r_k) differs from the mutant's by 10 % (at 1e-8, r ≈ 1e-6 hides it)."""
-    from edema_verify.api import get_backend
-    from edema_verify.backends.spectral import DISPLACEMENT_VALUES
-    from edema_verify.certify import SAFETY
-    from edema_verify.quantities import probe, relative_differences, steady_quantities
     from edema_verify.scene import named_scene
-    be = get_backend("spectral")
-    sc = named_scene("fig3")
-    sol, _ = _spectral_tol(sc, 1e-2)
-    d = sol.error_estimate["details"]
-    N, Nc = sol.resolution["points_per_piece"], d["coarse_n"]
-    coarse = be._solve(sc, Nc)
-    tr = sol._decay[1] / coarse._system.decay(coarse._coef)[1]
-    assert tr * (N / Nc) ** 2 > 0.01
-    P = probe(sol)
-    change = relative_differences(steady_quantities(coarse, P), steady_quantities(sol, P))
-    noise = 2.0 * np.finfo(float).eps * N * N
-    for k, v in change.items():
-        r = tr * (N / Nc) ** (1.5 if k in DISPLACEMENT_VALUES else 2.0)
-        assert sol.error_estimate[k] == pytest.approx(max(SAFETY * v * r / (1 - r), noise), rel=1e-6), k
+    sol, _ = _spectral_tol(named_scene("fig3"), 1e-2)
+    assert _check_spectral_estimate_formula(sol) > 0.01
 
 
 def test_spectral_plateau_names_exactly_the_three_solves_that_showed_it():

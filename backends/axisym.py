@@ -234,6 +234,10 @@ class Background:
             raise self._exc
         return self._out
 
+    def wait(self):
+        """Wait for the thread, discarding its result or error."""
+        self._thread.join()
+
 
 class MeridianSystem:
     """Residual and Jacobian blocks of a lesion scene on one meridian mesh (module docstring).
@@ -593,6 +597,13 @@ class MeridianSystem:
         if "_recovery_job" not in self.__dict__:
             from .recovery import PatchRecovery
             self._recovery_job = Background(PatchRecovery, self.mesh, self.bp, self.degree)
+
+    def drop_recovery(self):
+        """Wait for a prefetched recovery, if one was started, and discard it (a failed solve leaves
+        no thread working for it)."""
+        job = self.__dict__.pop("_recovery_job", None)
+        if job is not None:
+            job.wait()
 
     def patch_recovery(self):
         """The :class:`~.recovery.PatchRecovery` of this mesh (the prefetched one, if started)."""
@@ -1156,18 +1167,22 @@ class AxisymBackend(Backend):
         if sysm.N >= PREFETCH_MIN:
             sysm.prefetch_recovery()
         t1 = time.perf_counter()
-        if scene.kinematics == "small":
-            xu, xp, info = sysm.solve_small(solver)
-            berr = info["backward_error"]
-            diag = {"solver": {"p": info["solver_p"], "u": info["solver_u"]}, "backward_error": berr}
-            berr, iters, message = max(berr.values()), 1, "linear solves verified by residual"
-        else:
-            warm = None if guess is None else guess.nodal_values_at(sysm.bp.doflocs)
-            xu, xp, info = sysm.solve_finite(lambda sc: MeridianSystem(sc, mesh, self.degree, curved), warm,
-                                             **newton_opts)
-            diag = {"newton_step": info["newton_step"], "continuation": info["continuation"],
-                    "warm_start": info.get("warm_start", False)}
-            berr, iters, message = info["backward_error"], info["iterations"], "Newton converged"
+        try:
+            if scene.kinematics == "small":
+                xu, xp, info = sysm.solve_small(solver)
+                berr = info["backward_error"]
+                diag = {"solver": {"p": info["solver_p"], "u": info["solver_u"]}, "backward_error": berr}
+                berr, iters, message = max(berr.values()), 1, "linear solves verified by residual"
+            else:
+                warm = None if guess is None else guess.nodal_values_at(sysm.bp.doflocs)
+                xu, xp, info = sysm.solve_finite(lambda sc: MeridianSystem(sc, mesh, self.degree, curved), warm,
+                                                 **newton_opts)
+                diag = {"newton_step": info["newton_step"], "continuation": info["continuation"],
+                        "warm_start": info.get("warm_start", False)}
+                berr, iters, message = info["backward_error"], info["iterations"], "Newton converged"
+        except BaseException:
+            sysm.drop_recovery()
+            raise
         t2 = time.perf_counter()
         diag["unknowns"] = int(sysm.N)
         sol = AxisymSolution(scene, self.name, sysm, xu, xp,

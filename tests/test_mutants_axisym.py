@@ -701,3 +701,25 @@ def test_continuation_builds_the_system_of_each_loaded_scene():
     assert info["continuation"] and info["continuation"][-1] == 1.0
     assert all(0.0 < y <= 8.0 for y in built) and any(y < 8.0 for y in built)
     assert sy.admissible(xu, xp)
+
+
+def test_a_failed_solve_leaves_no_recovery_thread(monkeypatch):
+    """A solve that raises waits for the gradient recovery it started in the background and drops it:
+    no thread is left working for an answer that does not exist."""
+    import threading
+    monkeypatch.setattr(axisym, "PREFETCH_MIN", 0)
+    started = []
+    real = axisym.MeridianSystem.prefetch_recovery
+
+    def spy(self):
+        real(self)
+        started.append(self._recovery_job)
+    monkeypatch.setattr(axisym.MeridianSystem, "prefetch_recovery", spy)
+
+    def fail(self, solver="auto"):
+        raise ConvergenceError("axisym: a solve that fails (test)")
+    monkeypatch.setattr(axisym.MeridianSystem, "solve_small", fail)
+    with pytest.raises(ConvergenceError, match="a solve that fails"):
+        AxisymBackend(2).solve(scene(), n=2, level=1)
+    assert len(started) == 1 and not started[0]._thread.is_alive()
+    assert not [t for t in threading.enumerate() if t is started[0]._thread]

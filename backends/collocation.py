@@ -295,8 +295,8 @@ class CollocationBackend(Backend):
         step is ≤ 1e-12 (1 + max|y|) in the scaled variables; a Jacobian is reused for the
         simplified correction at the new iterate (as edema_verify.newton does). Returns a
         result with solve_bvp's fields (x, y, sol, niter, status, message, rms_residuals);
-        raises ConvergenceError if it does not converge (the caller checks the collocation
-        defect and the boundary residual as for any fixed-mesh solve)."""
+        raises ConvergenceError if it does not converge (it checks the collocation defect and
+        the boundary residual as for any fixed-mesh solve), _OutOfTime past the deadline."""
         from types import SimpleNamespace
         n, m = y0h.shape
         S = prob.S
@@ -344,9 +344,6 @@ class CollocationBackend(Backend):
                 else:
                     raise ConvergenceError(f"collocation: fixed-mesh Newton did not converge in {maxiter} steps "
                                            f"(last step {step:.1e})")
-        except _OutOfTime:
-            raise ConvergenceError(f"collocation: the time budget of {clock[0]:g} s is exhausted "
-                                   f"(fixed-mesh Newton on {m} nodes)") from None
         except np.linalg.LinAlgError as exc:     # singular Jacobian
             raise ConvergenceError(f"collocation: fixed-mesh Newton: {exc}") from None
         f = parts[1]
@@ -477,9 +474,10 @@ class CollocationBackend(Backend):
             xb = np.sort(np.concatenate([r.x, 0.5 * (r.x[:-1] + r.x[1:])]))
             try:    # Newton on the bisected mesh from the adapted answer (one or two steps)
                 rb = self._fixed_newton(prob, xb, r.sol(xb), clock)
-            except ConvergenceError as exc:
-                if "time budget" in str(exc):
-                    raise
+            except _OutOfTime:
+                raise ConvergenceError(f"collocation: the time budget of {clock[0]:g} s is exhausted "
+                                       f"(fixed-mesh Newton on {xb.size} nodes)") from None
+            except ConvergenceError:
                 _, rb, _ = self._solve_robust(scene, xb, 1e-12, xb.size, True, clock, y0=prob.unscale(r.sol(xb)))
             fine = self._solution(scene, prob, rb, 0.0, 0.0, {}, {})
             P = probe(adapted)
@@ -503,8 +501,9 @@ def _system(n, m, fun, bc, fun_jac, bc_jac, x, h, nl):
     global Jacobian at (y, p, y_middle, f, f_middle, bc_res): the entries of
     scipy.integrate._bvp.construct_global_jac (same formulas, same (i, j) pattern of
     compute_jac_indices, k = 0), placed straight into band storage in the order of
-    :func:`_banded_order` (no sparse matrix is built)."""
+    :func:`_banded_order` (no sparse matrix is built) and factorised by Newton's banded LU."""
     from scipy.integrate import _bvp
+    from edema_verify.newton import PermutedBanded, _BandedLU
     x_middle = x[:-1] + 0.5 * h
     i_jac, j_jac = _bvp.compute_jac_indices(n, m, 0)
     rp, cp, rinv, cinv = _banded_order(n, m, nl)
@@ -522,13 +521,21 @@ def _system(n, m, fun, bc, fun_jac, bc_jac, x, h, nl):
         d0 = -eye - hh / 6 * (df_dy[:-1] + 2 * df_dy_middle) - hh ** 2 / 12 * np.matmul(df_dy_middle, df_dy[:-1])
         d1 = eye - hh / 6 * (df_dy[1:] + 2 * df_dy_middle) + hh ** 2 / 12 * np.matmul(df_dy_middle, df_dy[1:])
         values = np.concatenate((d0.ravel(), d1.ravel(), np.ravel(dbc_dya), np.ravel(dbc_dyb)))
-        return _BandedCollocationLU(values, rows, cols, rp, cp)
+        if not np.all(np.isfinite(values)):
+            raise np.linalg.LinAlgError("non-finite Jacobian entries")
+        keep = values != 0.0
+        r, c, d = rows[keep], cols[keep], values[keep]
+        lo, up = int(max(0, (r - c).max())), int(max(0, (c - r).max()))
+        ab = np.zeros((lo + up + 1, rp.size))
+        ab[up + r - c, c] = d
+        return _BandedLU(PermutedBanded(ab, lo, up, cp, rows=rp))
 
     return col_fun, factor
 
 
 def _banded_order(n, m, nl):
-    """(row order, column order) that make solve_bvp's global collocation Jacobian banded: the
+    """(row order, column order) that make solve_bvp's global collocation Jacobian banded (the
+    ``rows`` and ``perm`` of a :class:`edema_verify.newton.PermutedBanded`): the
     unknowns y[v, i] (column i·n + v) in physical order, layer by layer along s; the rows of
     interval i of layer ℓ next to them, the centre conditions first, each interface's four
     continuity conditions between its two layers, the outer two last. (solve_bvp stacks the
@@ -547,32 +554,6 @@ def _banded_order(n, m, nl):
     rinv, cinv = np.empty(N, dtype=np.int64), np.empty(N, dtype=np.int64)
     rinv[rp], cinv[cp] = np.arange(N), np.arange(N)
     return rp, cp, rinv, cinv
-
-
-class _BandedCollocationLU:
-    """LAPACK banded LU (gbtrf, partial pivoting) of the collocation Jacobian in the order of
-    :func:`_banded_order`; ``solve(b)`` in solve_bvp's ordering."""
-
-    def __init__(self, values, rows, cols, rp, cp):
-        """``values`` at (rows, cols), already in the banded order (rp, cp: the permutations)."""
-        from scipy.linalg import lapack
-        if not np.all(np.isfinite(values)):
-            raise np.linalg.LinAlgError("non-finite Jacobian entries")
-        keep = values != 0.0
-        r, c, d = rows[keep], cols[keep], values[keep]
-        lo, up = int(max(0, (r - c).max())), int(max(0, (c - r).max()))
-        ab = np.zeros((2 * lo + up + 1, rp.size))
-        ab[lo + up + r - c, c] = d
-        self._lu, self._piv, info = lapack.dgbtrf(ab, lo, up, overwrite_ab=True)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"banded LU: singular (info {info})")
-        self._trs, self._l, self._u, self._rp, self._cp = lapack.dgbtrs, lo, up, rp, cp
-
-    def solve(self, b):
-        z, _ = self._trs(self._lu, self._l, self._u, np.asarray(b, dtype=float)[self._rp], self._piv)
-        x = np.empty_like(z)
-        x[self._cp] = z
-        return x
 
 
 def _to_state(e, R, scene, kinematics):

@@ -93,30 +93,28 @@ class FEMSystem:
         # the CSC structure (or, banded, the band slots), built once per mesh and boundary set
         # (both Newton stages share it): entry k of the COO list adds into slot inv[k]
         cache = m.__dict__.setdefault("_csc_patterns", {})
-        key = (tuple(int(d) for d in self.D), self._robin)
-        if not banded:
-            if key not in cache:
-                rr = np.concatenate([rows, self.D, extra_r]).astype(np.int64)
-                cc = np.concatenate([cols, self.D, extra_c]).astype(np.int64)
+        key = (banded, tuple(int(d) for d in self.D), self._robin)
+        if key not in cache:
+            rr = np.concatenate([rows, self.D, extra_r]).astype(np.int64)
+            cc = np.concatenate([cols, self.D, extra_c]).astype(np.int64)
+            if not banded:
                 uniq, inv = np.unique(cc * self.N + rr, return_inverse=True)
                 cache[key] = (inv, (uniq % self.N).astype(np.int32),
                               np.searchsorted(uniq // self.N, np.arange(self.N + 1)).astype(np.int32))
-            self._inv, self._indices, self._indptr = cache[key]
-        if banded:
-            bkey = ("banded",) + key
-            if bkey not in cache:
+            else:
                 # dofs in mesh order, u and p interleaved: element couplings lie within a narrow band
                 rank = np.empty(nd, dtype=np.int64)
                 rank[np.argsort(m.locs, kind="stable")] = np.arange(nd)
                 new = np.concatenate([2 * rank, 2 * rank + 1])            # old index -> banded index
                 perm = np.empty(self.N, dtype=np.int64)
                 perm[new] = np.arange(self.N)
-                rr = np.concatenate([rows, self.D, extra_r]).astype(np.int64)
-                cc = np.concatenate([cols, self.D, extra_c]).astype(np.int64)
                 bi, bj = new[rr], new[cc]
                 lo, up = int(max(0, (bi - bj).max())), int(max(0, (bj - bi).max()))
-                cache[bkey] = ((up + bi - bj) * self.N + bj, lo, up, perm)
-            self._bflat, self._bl, self._bu, self._bperm = cache[bkey]
+                cache[key] = ((up + bi - bj) * self.N + bj, lo, up, perm)
+        if banded:
+            self._bflat, self._bl, self._bu, self._bperm = cache[key]
+        else:
+            self._inv, self._indices, self._indptr = cache[key]
 
     def _state(self, x):
         m = self.mesh

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from edema_verify.meshing import AXIS, OUTER
+from edema_verify.meshing import AXIS, OUTER, grad_monomials, monomials
 
 __all__ = ["PatchRecovery"]
 
@@ -43,32 +43,6 @@ WIDTH = 0.5                               # Gaussian weights exp(−d²/(2 (WIDT
 
 def _powers(k):
     return [(a, n - a) for n in range(k + 1) for a in range(n, -1, -1)]
-
-
-def _power_table(x, k):
-    """x^0 … x^k along a new last axis (repeated products)."""
-    out = np.empty(np.shape(x) + (k + 1,))
-    out[..., 0] = 1.0
-    for a in range(1, k + 1):
-        out[..., a] = out[..., a - 1] * x
-    return out
-
-
-def _vandermonde(xi, eta, powers):
-    """The monomials ξ^a η^b at (ξ, η): shape xi.shape + (ncoef,)."""
-    a, b = np.array(powers).T
-    k = int(max(a.max(), b.max()))
-    return _power_table(xi, k)[..., a] * _power_table(eta, k)[..., b]
-
-
-def _grad_monomials(xi, eta, powers):
-    """(∂ξ, ∂η) of the monomials at (ξ, η): shape xi.shape + (2, ncoef)."""
-    a, b = np.array(powers).T
-    k = int(max(a.max(), b.max()))
-    px, py = _power_table(xi, k), _power_table(eta, k)
-    dx = a * px[..., np.maximum(a - 1, 0)] * py[..., b]
-    dy = b * px[..., a] * py[..., np.maximum(b - 1, 0)]
-    return np.stack([dx, dy], axis=-2)
 
 
 class PatchRecovery:
@@ -143,13 +117,13 @@ class PatchRecovery:
         """Fit basis at the patch nodes (m, n, ncoef): monomials of the scaled offsets D (m, 2, n),
         and for an interface patch χψ̃²·(monomials of degree k − 1) at the node positions P."""
         xi, eta = D[:, 0] / h[:, None], D[:, 1] / h[:, None]
-        V = _vandermonde(xi, eta, self.powers)
+        V = monomials(xi, eta, self.powers)
         if jump is None:
             return V
         zc, a, _ = jump
         psi = (P[:, 0] ** 2 + (P[:, 1] - zc) ** 2 - a * a) / (2.0 * a * h[:, None])
         chi = (psi < 0).astype(float)
-        return np.concatenate([V, (chi * psi * psi)[..., None] * _vandermonde(xi, eta, self.jump_powers)], -1)
+        return np.concatenate([V, (chi * psi * psi)[..., None] * monomials(xi, eta, self.jump_powers)], -1)
 
     def _fit(self, X, nodes, verts, regions, jump):
         """Least-squares fits (batched by patch size) for ``verts``; returns which succeeded."""
@@ -180,14 +154,14 @@ class PatchRecovery:
     def _target_gradients(self, x, c0, h, jump, lesion_side):
         """∇ of the fit basis at targets x (nt, 2) of patches (c0, h): (nt, 2, ncoef)."""
         xi = (x - c0) / h[:, None]
-        g = _grad_monomials(xi[:, 0], xi[:, 1], self.powers) / h[:, None, None]
+        g = grad_monomials(xi[:, 0], xi[:, 1], self.powers) / h[:, None, None]
         if jump is None:
             return g
         zc, a, _ = jump
         psi = (x[:, 0] ** 2 + (x[:, 1] - zc) ** 2 - a * a) / (2.0 * a * h)
         dpsi = np.stack([x[:, 0], x[:, 1] - zc], -1) / (a * h)[:, None]                # (nt, 2)
-        m = _vandermonde(xi[:, 0], xi[:, 1], self.jump_powers)                          # (nt, nj)
-        dm = _grad_monomials(xi[:, 0], xi[:, 1], self.jump_powers) / h[:, None, None]   # (nt, 2, nj)
+        m = monomials(xi[:, 0], xi[:, 1], self.jump_powers)                          # (nt, nj)
+        dm = grad_monomials(xi[:, 0], xi[:, 1], self.jump_powers) / h[:, None, None]   # (nt, 2, nj)
         gj = 2.0 * (psi[:, None] * dpsi)[:, :, None] * m[:, None, :] + (psi * psi)[:, None, None] * dm
         return np.concatenate([g, gj * lesion_side[:, None, None]], -1)
 

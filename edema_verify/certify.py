@@ -69,6 +69,12 @@ PAIR_SLACK = 2.0       # a predicted pair's estimate is at least its prediction 
 RTOL_FACTOR = 0.05     # dynamic: integrator rtol = RTOL_FACTOR · tol
 
 
+def ratio_cap(order: float, quantity_orders, k) -> float:
+    """The largest ratio per halving Richardson trusts for quantity k: 2^(its own theoretical
+    order if the backend states one above ``order``, else ``order``)."""
+    return 2.0 ** max(order, (quantity_orders or {}).get(k, order))
+
+
 def richardson_estimates(d1: dict, d2: dict, order: float, tol: float, rho_min=None, quantity_orders=None) -> tuple:
     """(estimates, asymptotic flags, observed ratios) per quantity from consecutive differences.
     ``quantity_orders``: a quantity's own theoretical order where it is above ``order`` (e.g. the
@@ -81,8 +87,7 @@ def richardson_estimates(d1: dict, d2: dict, order: float, tol: float, rho_min=N
         a = d1.get(k, math.inf)
         r = a / b if b > 0 else math.inf
         rho[k] = r
-        top = 2.0 ** max(order, (quantity_orders or {}).get(k, order))
-        est[k] = SAFETY * b / (min(max(r, 1.5), top) - 1.0)
+        est[k] = SAFETY * b / (min(max(r, 1.5), ratio_cap(order, quantity_orders, k)) - 1.0)
         asym[k] = b <= floor or r >= low
         if not asym[k] and max(a, b) <= tol / (10.0 * SAFETY):
             # both differences far below tol with an erratic ratio: rounding noise (e.g. u ≡ 0
@@ -197,8 +202,7 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
         level += 1
         if len(seq) == 2 and predicted is not None:      # a predicted pair: ratio verified on the triple before
             d2 = Q.diff(seq[-2], seq[-1])
-            pair = {k: SAFETY * v / (2.0 ** max(order, (quantity_orders or {}).get(k, order)) - 1.0)
-                    for k, v in d2.items()}
+            pair = {k: SAFETY * v / (ratio_cap(order, quantity_orders, k) - 1.0) for k, v in d2.items()}
             floor = max(ROUND_REL, 1e-3 * tol)
             agrees = all(pair[k] <= 4.0 * predicted[k] or d2[k] <= floor for k in pair)
             # a pair difference well below the verified prediction may be a lucky crossing
@@ -244,13 +248,13 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
             n_b = max(1, int(math.ceil(n_target / 2.0)))
             predicted = {k: est[k] * (n_fin / (2.0 * n_b)) ** order for k in est}
         # a grid already solved at most REUSE above the predicted base starts the new sequence
-        # (its finest grid is then n_target at most REUSE larger): one solve fewer
+        # (its finest grid is then n_target at most REUSE larger): one solve fewer. Only the
+        # extrapolated triple can reuse one: a pair's base ceil(n_target / 2) exceeds n_fin, the
+        # finest grid solved so far
         near = [c for c in solved if n_b <= c <= REUSE * n_b]
         if near:
             s0 = solved[min(near)]
             n_b, level = s0.resolution.get("n"), s0.resolution.get("level")
-            if predicted is not None:
-                predicted = {k: est[k] * (n_fin / (2.0 * n_b * 2 ** level)) ** order for k in est}
             seq = [s0]
             level += 1
             continue

@@ -521,15 +521,36 @@ def lagrange_shape(k, xi, eta):
     xi, eta = np.broadcast_arrays(np.asarray(xi, dtype=float), np.asarray(eta, dtype=float))
     powers, Vinv = _lagrange_coefficients(k)
     x, y = xi.ravel(), eta.ravel()
-    px = np.stack([x ** a for a in range(k + 1)])                           # (k + 1, m)
-    py = np.stack([y ** a for a in range(k + 1)])
-    dpx = np.stack([a * x ** (a - 1) if a else 0 * x for a in range(k + 1)])
-    dpy = np.stack([a * y ** (a - 1) if a else 0 * y for a in range(k + 1)])
-    a, b = powers[:, 0], powers[:, 1]
-    M, Mx, My = px[a] * py[b], dpx[a] * py[b], px[a] * dpy[b]              # monomials (nloc, m)
+    M, G = monomials(x, y, powers).T, grad_monomials(x, y, powers)          # (nloc, m), (m, 2, nloc)
     N = Vinv.T @ M
-    d = np.stack([Vinv.T @ Mx, Vinv.T @ My])
+    d = np.stack([Vinv.T @ G[:, 0].T, Vinv.T @ G[:, 1].T])
     return N.reshape((-1,) + xi.shape), d.reshape((2, -1) + xi.shape)
+
+
+def _power_table(x, k):
+    """x^0 … x^k along a new last axis (repeated products)."""
+    out = np.empty(np.shape(x) + (k + 1,))
+    out[..., 0] = 1.0
+    for a in range(1, k + 1):
+        out[..., a] = out[..., a - 1] * x
+    return out
+
+
+def monomials(xi, eta, powers):
+    """The monomials ξ^a η^b for (a, b) in ``powers`` at (ξ, η): shape xi.shape + (ncoef,)."""
+    a, b = np.asarray(powers).T
+    k = int(max(a.max(), b.max()))
+    return _power_table(xi, k)[..., a] * _power_table(eta, k)[..., b]
+
+
+def grad_monomials(xi, eta, powers):
+    """(∂ξ, ∂η) of :func:`monomials`: shape xi.shape + (2, ncoef)."""
+    a, b = np.asarray(powers).T
+    k = int(max(a.max(), b.max()))
+    px, py = _power_table(xi, k), _power_table(eta, k)
+    dx = a * px[..., np.maximum(a - 1, 0)] * py[..., b]
+    dy = b * px[..., a] * py[..., np.maximum(b - 1, 0)]
+    return np.stack([dx, dy], axis=-2)
 
 
 @functools.lru_cache(maxsize=None)

@@ -141,28 +141,29 @@ class Banded:
 
 
 class PermutedBanded(Banded):
-    """A square matrix A whose symmetric permutation A[perm][:, perm] is banded, stored as
-    that banded matrix (``ab``, l, u); products and solves are in A's own ordering (a 1-D
-    Galerkin Jacobian with its dofs in mesh order)."""
+    """A square matrix A whose permutation A[rows][:, perm] is banded, stored as that banded
+    matrix (``ab``, l, u); ``rows`` defaults to ``perm`` (a symmetric permutation: a 1-D Galerkin
+    Jacobian with its dofs in mesh order). Products and solves are in A's own ordering."""
 
-    def __init__(self, ab, l, u, perm):
+    def __init__(self, ab, l, u, perm, rows=None):
         super().__init__(ab, l, u)
         self.perm = np.asarray(perm)
+        self.rows = self.perm if rows is None else np.asarray(rows)
 
     def toarray(self):
         B = super().toarray()
         A = np.empty_like(B)
-        A[np.ix_(self.perm, self.perm)] = B
+        A[np.ix_(self.rows, self.perm)] = B
         return A
 
     def __matmul__(self, v):
-        """A v, in O(N (l + u)): (A v)[perm] = B v[perm]."""
+        """A v, in O(N (l + u)): (A v)[rows] = B v[perm]."""
         w = np.asarray(v, dtype=float)[self.perm]
         z = np.zeros_like(w)
         for k, j, i in self._diagonals():
             z[i] += self.ab[k, j] * w[j]
         out = np.empty_like(z)
-        out[self.perm] = z
+        out[self.rows] = z
         return out
 
 
@@ -175,13 +176,14 @@ class _BandedLU:
         if info != 0:
             raise np.linalg.LinAlgError(f"banded LU: {'singular' if info > 0 else 'bad argument'} (info {info})")
         self._trs, self._l, self._u = lapack.dgbtrs, B.l, B.u
-        self._perm = getattr(B, "perm", None)
+        self._perm, self._rows = getattr(B, "perm", None), getattr(B, "rows", None)
 
     def solve(self, b):
+        """x with A x = b (for a PermutedBanded A: B z = b[rows], x[perm] = z)."""
         if self._perm is None:
             x, info = self._trs(self._lu, self._l, self._u, b, self._piv)
             return x
-        z, info = self._trs(self._lu, self._l, self._u, np.asarray(b)[self._perm], self._piv)
+        z, info = self._trs(self._lu, self._l, self._u, np.asarray(b, dtype=float)[self._rows], self._piv)
         x = np.empty_like(z)
         x[self._perm] = z
         return x

@@ -126,6 +126,12 @@ def test_permuted_banded_products_and_solves_are_in_the_matrix_own_order():
     v = rng.standard_normal(n)
     np.testing.assert_allclose(A @ v, M @ v, rtol=0, atol=1e-12)
     np.testing.assert_allclose(_BandedLU(A).solve(v), np.linalg.solve(M, v), rtol=0, atol=1e-10)
+    rows = rng.permutation(n)                                 # separate row and column orders (collocation's)
+    A2 = PermutedBanded(ab, lo, up, perm, rows=rows)
+    M2 = A2.toarray()
+    assert np.count_nonzero(np.triu(M2[np.ix_(rows, perm)], up + 1)) == 0
+    np.testing.assert_allclose(A2 @ v, M2 @ v, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(_BandedLU(A2).solve(v), np.linalg.solve(M2, v), rtol=0, atol=1e-10)
 
 
 def test_fixed_mesh_newton_without_scipys_internals_falls_back_to_solve_bvp(monkeypatch):

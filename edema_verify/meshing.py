@@ -461,7 +461,7 @@ def locate(mesh: MeridianMesh, P, curved: bool = True, candidates: int = 8, degr
             break
         e = cand[todo, j]
         r = _barycentric(X6[:, :3, e], P[:, todo])
-        inside = np.min(np.vstack([r, 1.0 - r[0] - r[1]]), axis=0) >= -1e-12
+        inside = _outside(r) <= 1e-12
         hit = inside & affine[e]
         elem[todo[hit]], ref[:, todo[hit]] = e[hit], r[:, hit]
         todo = todo[~hit]
@@ -521,7 +521,8 @@ def lagrange_shape(k, xi, eta):
     xi, eta = np.broadcast_arrays(np.asarray(xi, dtype=float), np.asarray(eta, dtype=float))
     powers, Vinv = _lagrange_coefficients(k)
     x, y = xi.ravel(), eta.ravel()
-    M, G = monomials(x, y, powers).T, grad_monomials(x, y, powers)          # (nloc, m), (m, 2, nloc)
+    M, G = _monomials(x, y, powers)                                       # (m, nloc), (m, 2, nloc)
+    M = M.T
     N = Vinv.T @ M
     d = np.stack([Vinv.T @ G[:, 0].T, Vinv.T @ G[:, 1].T])
     return N.reshape((-1,) + xi.shape), d.reshape((2, -1) + xi.shape)
@@ -538,19 +539,26 @@ def _power_table(x, k):
 
 def monomials(xi, eta, powers):
     """The monomials ξ^a η^b for (a, b) in ``powers`` at (ξ, η): shape xi.shape + (ncoef,)."""
-    a, b = np.asarray(powers).T
-    k = int(max(a.max(), b.max()))
-    return _power_table(xi, k)[..., a] * _power_table(eta, k)[..., b]
+    return _monomials(xi, eta, powers, values=True, grads=False)[0]
 
 
 def grad_monomials(xi, eta, powers):
     """(∂ξ, ∂η) of :func:`monomials`: shape xi.shape + (2, ncoef)."""
+    return _monomials(xi, eta, powers, values=False, grads=True)[1]
+
+
+def _monomials(xi, eta, powers, values=True, grads=True):
+    """(monomials, their gradients) from one pair of power tables (either None when not asked)."""
     a, b = np.asarray(powers).T
     k = int(max(a.max(), b.max()))
     px, py = _power_table(xi, k), _power_table(eta, k)
-    dx = a * px[..., np.maximum(a - 1, 0)] * py[..., b]
-    dy = b * px[..., a] * py[..., np.maximum(b - 1, 0)]
-    return np.stack([dx, dy], axis=-2)
+    M = px[..., a] * py[..., b] if values else None
+    G = None
+    if grads:
+        dx = a * px[..., np.maximum(a - 1, 0)] * py[..., b]
+        dy = b * px[..., a] * py[..., np.maximum(b - 1, 0)]
+        G = np.stack([dx, dy], axis=-2)
+    return M, G
 
 
 @functools.lru_cache(maxsize=None)

@@ -1911,3 +1911,25 @@ def test_spectral_pair_without_geometric_decay_is_refined_not_certified(monkeypa
     monkeypatch.setattr(SpectralSystem, "decay", lambda self, coef: (0.5, 1e-3, False))
     with pytest.raises(ConvergenceError, match="not reached"):
         get_backend("spectral")._solve_tol(named_scene("fig3", kinematics="small"), 1e-8)
+
+
+def test_certify_steady_a_predicted_pair_meets_tol_only_when_its_estimate_does(monkeypatch):
+    """Kills certify.x_certify_steady__mutmut_216 (the pair accepted on agreement alone) and _217 (``<``
+    for ``<=``). p = N⁻², the triple (8, 16, 32) gives est_p = 1.5/1024; at tol = 1.5/8192 the predicted
+    pair is (64, 128). With the pair's p difference doubled its estimate is exactly tol (and agrees with
+    the prediction within ×4): accepted. Tripled, it still agrees but exceeds tol: not accepted, the
+    refinement goes on and the answer it returns meets tol."""
+    tol = 1.5 / 8192
+    s = _Scripted(monkeypatch, C={"p": 1.0, "u": 2.0 ** -6}, q={"p": 2.0, "u": 2.0},
+                  boost={"p": {(64, 128): 2.0}})
+    est = s.certify(tol).error_estimate
+    assert s.calls == [(8, 0), (8, 1), (8, 2), (64, 0), (64, 1)]
+    assert est["p"] == tol and est["relative"] == tol
+    assert est["details"]["history"][-1]["agrees_with_prediction"] is True
+    s = _Scripted(monkeypatch, C={"p": 1.0, "u": 2.0 ** -6}, q={"p": 2.0, "u": 2.0},
+                  boost={"p": {(64, 128): 3.0}})
+    est = s.certify(tol).error_estimate
+    assert s.calls[:5] == [(8, 0), (8, 1), (8, 2), (64, 0), (64, 1)] and len(s.calls) > 5
+    h = est["details"]["history"]
+    assert any(r["kind"] == "predicted pair" and r["agrees_with_prediction"] and r["estimate"] > tol for r in h)
+    assert est["relative"] <= tol

@@ -124,15 +124,17 @@ PREFETCH_MIN = 20_000  # unknowns from which a solve builds its gradient recover
 _PACK = (np.array([0, 0, 1, 1, 2]), np.array([0, 1, 0, 1, 2]))
 
 
-def mesh_for(scene, n: int, level: int = 0, lesion_cells: int = 3) -> MeridianMesh:
+def mesh_for(scene, n: int, level: int = 0, lesion_cells: int = 3, base_n=None) -> MeridianMesh:
     """The checked meridian mesh of a lesion scene (spherical lesions on the axis); level-0 cells of
-    size at most a/``lesion_cells`` at a lesion circle (:func:`~edema_verify.meshing.coarse_mesh`)."""
+    size at most a/``lesion_cells`` at a lesion circle, or ``base_n``/n times the size field of
+    grid ``base_n`` (:func:`~edema_verify.meshing.coarse_mesh`)."""
     les = []
     for L in scene.lesions:
         if not L.is_sphere:
             raise Unsupported("axisym meshes spherical lesions only (spheroids are specified, not yet meshed)")
         les.append((L.centre[2], L.radius))
-    return meridian_mesh(tuple(les), int(n), int(level), bool(scene.symmetric_in_z), int(lesion_cells))
+    return meridian_mesh(tuple(les), int(n), int(level), bool(scene.symmetric_in_z), int(lesion_cells),
+                         None if base_n is None else int(base_n))
 
 
 def solve_spd(A, b, solver="auto", near_null=None, hierarchy=None, sweeps=1, direct_max=None):
@@ -405,27 +407,15 @@ class MeridianSystem:
         zH = lambda sl: np.zeros(H0[sl].shape)
         out = {}
         if kin != "small":
-            # the pointwise tangents, once per chunk: the forms' derivatives along the five meridian
-            # directions of H (and along p, ∇p), then contracted with each basis function
+            # the pointwise tangent (:meth:`_tangent`), once per chunk, contracted with each basis function
             cache = {}
 
             def tangents(sl, block):
-                if cache.get("key") != (block, sl.start, sl.stop):
-                    E = [np.zeros(H0[sl].shape) for _ in _PACK[0]]
-                    for m, (i, j) in enumerate(zip(*_PACK)):
-                        E[m][..., i, j] = 1.0
-                    one, z0, zg = np.ones(p0[sl].shape), np.zeros(p0[sl].shape), np.zeros(gp0[sl].shape)
-                    if block == "uu":
-                        A = np.stack([mom(e, z0, sl) for e in E], -1)                       # (nc, nq, 5, 5)
-                    elif block == "up":
-                        A = mom(zH(sl), one, sl)                                              # (nc, nq, 5)
-                    elif block == "pu":
-                        A = np.stack([mass(e, zg, z0, sl) for e in E], -1)                  # (nc, nq, 4, 5)
-                    else:
-                        units = [forms.axisym_vector(one, z0), forms.axisym_vector(z0, one)]
-                        A = np.stack([mass(zH(sl), g, z0, sl) for g in units] + [mass(zH(sl), zg, one, sl)], -1)
-                    cache.update(key=(block, sl.start, sl.stop), A=A)
-                return cache["A"]
+                if cache.get("key") != (sl.start, sl.stop):
+                    cache.update(key=(sl.start, sl.stop), C=self._tangent(H0, p0, gp0, sl))
+                C = cache["C"]
+                return {"uu": C[..., :5, :5], "up": C[..., :5, 5], "pu": C[..., 5:, :5],
+                        "pp": C[..., 5:, [6, 7, 5]]}[block]
             apply = lambda A, x: np.einsum("eqom,eqm->eqo", A, x)
             flatH = lambda v, g, sl: self._flat(Hof(v, g, sl))
             if "uu" in blocks:
@@ -465,6 +455,80 @@ class MeridianSystem:
                 out["pp"] = out["pp"] + asm(ff["k_robin_pp"], self.fp, rho=self.rho_f, R=Rf)
         return out
 
+    def _tangent(self, H0, p0, gp0, sl):
+        """The pointwise tangent (nc, nq, 9, 8) on the elements ``sl`` at the state (H0, p0, ∇p0): rows
+        (T's 5 meridian entries, Q (3), −s), columns (H's 5 meridian entries, p, ∂ρp, ∂zp), the forms'
+        derivatives along unit directions (exact: they are linear in the direction)."""
+        s, kin = self.scene, self.scene.kinematics
+        H, p, gp, Lp = H0[sl][None], p0[sl][None], gp0[sl][None], self.Lp[sl][None]
+        dH, dp, dg = np.zeros((8,) + H.shape[1:]), np.zeros((8,) + p.shape[1:]), np.zeros((8,) + gp.shape[1:])
+        for m, (i, j) in enumerate(zip(*_PACK)):
+            dH[m, ..., i, j] = 1.0
+        dp[5], dg[6, ..., 0], dg[7, ..., 1] = 1.0, 1.0, 1.0
+        C = np.concatenate([self._flat(forms.dstress(H, p, s.lam, s.mu, dH, dp, kin)),
+                            forms.dflux(H, gp, dH, dg, kin),
+                            -forms.dsource(H, p, Lp, s.Y, dH, dp, kin)[..., None]], -1)     # (8, nc, nq, 9)
+        return np.moveaxis(C, 0, -1)
+
+    def _maps(self, sl):
+        """The four pointwise maps (∂ρφ, ∂zφ, φ/ρ, φ) of the scalar basis on the elements ``sl``:
+        (nc, 4, nloc, nq)."""
+        loc = self.loc_p
+        A = np.empty((sl.stop - sl.start, 4, loc.nloc, self.rho.shape[1]))
+        for i in range(loc.nloc):
+            A[:, 0, i] = loc.grad[i][0][sl]
+            A[:, 1, i] = loc.grad[i][1][sl]
+            A[:, 3, i] = loc.value[i][sl]
+            A[:, 2, i] = A[:, 3, i] / self.rho[sl]
+        return A
+
+    # (map of the scalar basis, component u_ρ / u_z / p) of each row of _tangent a test function
+    # feeds (the test gradient has no φ component: row 7 unused) and of each column a trial one
+    _TEST = {0: (0, 0), 1: (1, 0), 2: (0, 1), 3: (1, 1), 4: (2, 0), 5: (0, 2), 6: (1, 2), 8: (3, 2)}
+    _TRIAL = {0: (0, 0), 1: (1, 0), 2: (0, 1), 3: (1, 1), 4: (2, 0), 5: (3, 2), 6: (0, 2), 7: (1, 2)}
+
+    @functools.cached_property
+    def _coupled_pattern(self):
+        from .assembly import Pattern
+        return Pattern(self.loc_p.dofs.T, self.nd)
+
+    def coupled_jacobian(self, xu, xp):
+        """The Jacobian of (R_u, R_p) as one CSR matrix on interleaved dofs: (u_ρ, u_z, p) of
+        scalar dof i at rows and columns 3i + c. Element matrices K_e[ic, jd] = Σ_q Σ_rn S_r(φ_i) w C_rn
+        S_n(φ_j) from the scalar maps (:meth:`_maps`) and the pointwise tangent C (:meth:`_tangent`), one
+        batched product per test row, summed by one :class:`~.assembly.Pattern`; the Robin blocks from
+        the facet forms. Equal to :meth:`jacobian`'s blocks to rounding (tests/test_axisym.py), at a
+        fraction of its cost."""
+        from skfem import asm
+        H0, p0, gp0 = self.state(xu, xp)
+        nl, nel, nq = self.loc_p.nloc, self.loc_p.nel, self.rho.shape[1]
+        Kloc = np.zeros((nel, nl, 3, nl, 3))
+        step = max(1, int(4e6 // (nq * nl * 3)))
+        for a in range(0, nel, step):
+            sl = slice(a, min(a + step, nel))
+            S = self._maps(sl).transpose(0, 1, 3, 2)                           # (nc, 4, nq, nl)
+            wC = self._tangent(H0, p0, gp0, sl) * self.w[sl][..., None, None]  # (nc, nq, 9, 8)
+            nc = S.shape[0]
+            for r, (k, c) in self._TEST.items():
+                Y = np.zeros((nc, nq, nl, 3))
+                for n, (l, d) in self._TRIAL.items():
+                    Y[..., d] += wC[:, :, r, n, None] * S[:, l]
+                Kloc[sl, :, c] += np.matmul(S[:, k].transpose(0, 2, 1), Y.reshape(nc, nq, nl * 3)).reshape(
+                    nc, nl, nl, 3)
+        K = self._coupled_pattern.matrix(Kloc)
+        del Kloc
+        if self.robin:
+            ff = self._facet_forms
+            Hf, pf, Rf = self._robin_state(xu, xp)
+            pp = asm(ff["k_robin_pp"], self.fp, rho=self.rho_f, R=Rf).tocoo()
+            pu = sp.coo_matrix((self.nd, 2 * self.nd)) if self.scene.kinematics == "small" else \
+                asm(ff["k_robin_pu"], self.fu, self.fp, rho=self.rho_f, H0=Hf, N=self.N_f,
+                    jump=pf - self.p_out_f).tocoo()
+            rows = np.concatenate([3 * pp.row + 2, 3 * pu.row + 2])
+            cols = np.concatenate([3 * pp.col + 2, 3 * (pu.col // 2) + pu.col % 2])
+            K = K + sp.csr_matrix((np.concatenate([pp.data, pu.data]), (rows, cols)), shape=K.shape)
+        return K
+
     # ---- small strain: the linear systems, assembled directly -------------------------------
     def small_operators(self):
         """The small-strain residual as matrices, R_p = K_pp p − f_p and R_u = K_uu u + K_up p − f_u
@@ -498,13 +562,8 @@ class MeridianSystem:
         bw = self.b[..., :2] * self.w[..., None]
         for a in range(0, nel, CHUNK):
             sl = slice(a, min(a + CHUNK, nel))
-            sw, rho = np.sqrt(self.w[sl]), self.rho[sl]
-            A = np.empty((sw.shape[0], 4, nl, sw.shape[1]))                              # the maps × √w
-            for i in range(nl):
-                A[:, 0, i] = loc.grad[i][0][sl] * sw
-                A[:, 1, i] = loc.grad[i][1][sl] * sw
-                A[:, 3, i] = loc.value[i][sl] * sw
-                A[:, 2, i] = A[:, 3, i] / rho
+            sw = np.sqrt(self.w[sl])
+            A = self._maps(sl) * sw[:, None, None, :]                                     # the maps × √w
             M = gram(A)                                                                   # (nc, 4, nl, 4, nl)
             V = A[:, 3] / sw[:, None]                                                     # φ (nc, nl, nq)
             del A
@@ -703,11 +762,10 @@ class _Free:
         return np.concatenate([Ru[self.sys.Iu], Rp[self.sys.Ip]])
 
     def jacobian(self, x):
-        K = self.sys.jacobian(*self.unpack(x))
+        """The Jacobian on the free dofs (u on Iu, then p on Ip) from the interleaved coupled assembly."""
         Iu, Ip = self.sys.Iu, self.sys.Ip
-        blk = lambda A, r, c: sp.csr_matrix(A)[r][:, c]
-        return sp.bmat([[blk(K["uu"], Iu, Iu), blk(K["up"], Iu, Ip)],
-                        [blk(K["pu"], Ip, Iu), blk(K["pp"], Ip, Ip)]], format="csc")
+        idx = np.concatenate([3 * (Iu // 2) + Iu % 2, 3 * Ip + 2])
+        return self.sys.coupled_jacobian(*self.unpack(x))[idx][:, idx].tocsc()
 
     def admissible(self, x):
         return self.sys.admissible(*self.unpack(x))
@@ -1082,6 +1140,9 @@ class AxisymBackend(Backend):
         # P3, P4 (one lesion a = 0.2, d = 0.3, levels 0–3): every quantity's ratio per halving 10–27
         # (P3) and 13–33 (P4) once asymptotic, so 3.5 and 4 (module docstring, tests/test_axisym_ho.py)
         self.certify_order = {1: 1.5, 2: 2.0, 3: 3.5, 4: 4.5}[degree]
+        # P3/P4's certify_order is a measured rate; the asymptotic test checks the theoretical order
+        # of their gradients, k (ρ ≥ 2^(k − ½)), e.g. u at ratio 15.9 on P4 level 3 (finite, d = 0)
+        self.asymptotic_order = float(degree) if degree > 2 else None
         # P2: the values p, u, f = |X + u| converge at k + 1 = 3 and the outflow (a boundary integral of
         # p, equal to a volume integral by the balance) at 2k = 4, so Richardson trusts their ratios that
         # far (finite strain, a = 0.2, d = 0, 0.3, 0.6: observed 5.7–7.9 and 15.8–16.6 per halving, where
@@ -1116,14 +1177,17 @@ class AxisymBackend(Backend):
         done = {}
 
         def level(n, lev, guess):
+            # grid n is tol_n/n times grid tol_n's size field, so a grid n·2^lev that certify
+            # predicts is finer where the error sits (at the lesion circle) by the same factor
             if (n, lev) not in done:
-                g = done.get((n, lev - 1)) if scene.kinematics == "finite" else None
-                done[(n, lev)] = self._solve(scene, n, level=lev, guess=g, **options)
+                g = done.get((n, lev - 1), guess) if scene.kinematics == "finite" else None
+                done[(n, lev)] = self._solve(scene, n, level=lev, guess=g, base_n=self.tol_n, **options)
             return done[(n, lev)]
         target = tol
         for _ in range(6):
             sol = certify_steady(self, scene, target, level, n0=self.tol_n, order=self.richardson_order(),
-                                 max_level=self.max_level, quantity_orders=self.quantity_orders)
+                                 max_level=self.max_level, quantity_orders=self.quantity_orders, dim=2,
+                                 asymptotic_order=self.asymptotic_order)
             n_, l_ = sol.resolution["n"], sol.resolution["level"]
             prev, prev2 = done.get((n_, l_ - 1)), done.get((n_, l_ - 2))
             est = sol.error_estimate
@@ -1155,14 +1219,14 @@ class AxisymBackend(Backend):
             target *= max(0.5 * tol / est["relative"], 0.25)      # a coarse floor must not force a far grid
         raise ConvergenceError(f"{self.name}: the periphery maxima do not certify to {tol:g}")
 
-    def _solve(self, scene, n, level=0, guess=None, solver="auto", curved=None, **newton_opts):
+    def _solve(self, scene, n, level=0, guess=None, solver="auto", curved=None, base_n=None, **newton_opts):
         if scene.regime != "steady":
             raise Unsupported(f"backend {self.name!r} solves steady scenes")
         curved = (self.degree >= 2) if curved is None else bool(curved)
         if curved and self.degree == 1:
             raise ValidationError("curved geometry is for P2; P1 uses straight elements")
         t0 = time.perf_counter()
-        mesh = mesh_for(scene, n, level, self.lesion_cells)
+        mesh = mesh_for(scene, n, level, self.lesion_cells, base_n if base_n is not None and n > base_n else None)
         sysm = MeridianSystem(scene, mesh, self.degree, curved)
         if sysm.N >= PREFETCH_MIN:
             sysm.prefetch_recovery()

@@ -33,13 +33,28 @@ aggregation (elasticity: the six rigid-body modes as near-nullspace, BSR 3×3 bl
 pressure: SA on the scalar Laplacian-plus-mass); every solve is verified by its normwise
 backward error (≤ ``FTOL``), else ConvergenceError.
 
-Post-processing uses the element polynomials and their gradients at any point
-(:meth:`Tet3DSolution.eval`), so values converge at order k + 1 in L² and strains and
-stresses at order k; ``--tol`` certifies at ``certify_order = k`` by Richardson on nested
-refinements (:func:`edema_verify.certify.certify_steady`). Measured: with element gradients
-(no 3-D patch recovery yet) the triple it needs is not asymptotic in every quantity within
-``max_level``: fem3d-p1 at tol = 0.1 on one central lesion (a = 0.3, small strain) stops with
-"needs about 32 cells, beyond the 16 allowed" after 127 s; fem3d at tol = 5e-2 likewise.
+Post-processing: u and p are the element polynomials; their gradients are *recovered*
+(:mod:`~.recovery3d`, built lazily on the first evaluation of an answer): G_h v = Σ_l N_l g_l
+with nodal g_l = ∇φ at (dof, region) nodes, φ the weighted least-squares polynomial of degree
+k + 1 on a patch of one region's elements (two rings at the outer sphere), and at a lesion
+surface the two-sided fit φ = P_{k+1} + χψ̃²m_{k−1} (the fields are C¹ there, the Hessian of p
+jumps with Lp), one value per side. The fits reproduce degree k + 1 exactly (tests/test_fem3d_tol.py).
+J, strains, stresses, principal values, the periphery maxima and ``eval``/``fields`` use them; the
+residual, the assembly and :meth:`Tet3DSolution.error_norms` (default) the element gradients.
+``--tol``: Richardson on nested levels (:func:`edema_verify.certify.certify_steady`) at
+``certify_order`` = 1.5 (P2; values 2, outflow 4: ``quantity_orders``) and 1 (P1).
+
+Measured (a = 0.2, d = 0.3, Γ̄ = 1, small strain, n = 2; true errors against
+:class:`~edema_verify.exact_offcentre.ExactOffCentre`): P2 levels 0–2 (5.5e3–3.2e5 unknowns, level 2
+61 s, 1.9 GB peak): recovered strains/stresses fall only 2.4–2.7× per halving (their level-to-level
+differences 3.5–7×), because the recovery at lesion-surface vertices converges slowly (recovering
+the exact interpolant: ∇u error there 2.5e-3, 1.4e-3, 6.0e-4 against 6.9e-5 … 2.6e-6 at interior
+lesion vertices); the periphery maxima are not asymptotic at level 2 (max_compressive_stress ratio
+1.5, max_compressive_stress_r true error 1.1e-2 → 8.5e-3), so ``--tol`` 1e-2 stops with
+ConvergenceError at ``max_level`` = 2 (level 3 would be 2.5e6 unknowns). P1 levels 0–3 (level 3:
+3.2e5 unknowns, 4.9 GB peak): every estimate at order 1 is 3.3–6.4× its true error at level 3 (worst
+estimate 7.5e-2, strain_r), but max_compressive_stress and max_compressive_stress_t have erratic
+ratios (0.62, 0.11), so tol 1e-1 and 5e-2 are not certified within ``max_level`` = 3 either.
 """
 from __future__ import annotations
 
@@ -581,8 +596,8 @@ class Tet3DSolution:
     """A verified 3-D answer (only a verified solve returns one).
 
     Evaluation at Cartesian points X (k, 3): :meth:`eval` (p, ∇p, u, ∇u) and :meth:`fields` (every
-    field of :func:`edema_verify.physics3d.derived`), from the element polynomials and their
-    gradients. Reported integrals are per unit solid angle (total/4π), the radial convention."""
+    field of :func:`edema_verify.physics3d.derived`), from the element polynomials and the recovered
+    gradients (``recovered = False``: the element gradients). Reported integrals are per unit solid angle (total/4π), the radial convention."""
     success = True
     converged = True
     PERIPHERY = AxisymSolution.PERIPHERY      # one list of the lesion scenes' healthy-tissue maxima
@@ -597,26 +612,56 @@ class Tet3DSolution:
         self.diagnostics, self.message = diagnostics or {}, message
         self.error_estimate = None
         self._memo = {}
+        self.recovered = True
+        self._rec = None
 
     @property
     def wall_time(self) -> float:
         return self.setup_time + self.solve_time
 
     # ---- evaluation ------------------------------------------------------------------
-    def _at(self, elem, ref):
-        """x, p, ∇p, u, ∇u at reference points ref (3, k) of elements elem (k,)."""
+    def _at(self, elem, ref, recovered=None):
+        """x, p, ∇p, u, ∇u at reference points ref (3, k) of elements elem (k,); the gradients recovered
+        (:mod:`~.recovery3d`) unless ``recovered`` (default :attr:`recovered`) is False: then the
+        element gradients."""
         sy = self.system
         N, dN = _shape(self.degree, ref)                                   # (nl, k), (nl, 3, k)
         G, dG = p2_tet_shape(ref)
         Xe = sy.X10[:, :, elem]                                            # (3, 10, k)
-        D = np.einsum("dnk,nak->kda", Xe, dG)
-        dphi = np.einsum("iak,kad->kid", dN, np.linalg.inv(D))            # (k, nl, 3)
         dofs = sy.dofs[:, elem]                                            # (nl, k)
         P = self.xp[dofs]
         U = self.xu.reshape(-1, 3)[dofs]                                   # (nl, k, 3)
-        return {"x": np.einsum("dnk,nk->kd", Xe, G), "p": np.einsum("ik,ik->k", P, N),
-                "grad_p": np.einsum("ik,kid->kd", P, dphi), "u": np.einsum("ika,ik->ka", U, N),
-                "grad_u": np.einsum("ika,kid->kad", U, dphi)}
+        out = {"x": np.einsum("dnk,nk->kd", Xe, G), "p": np.einsum("ik,ik->k", P, N),
+               "u": np.einsum("ika,ik->ka", U, N)}
+        if self.recovered if recovered is None else recovered:
+            R, g = self._recovery()
+            Gk = g[R.element_nodes[:, elem]]                               # (nl, k, 3 (d), 4 (p, u_x, u_y, u_z))
+            Gk = np.einsum("ikdf,ik->kfd", Gk, N)                          # (k, 4, 3)
+            out["grad_p"], out["grad_u"] = Gk[:, 0], Gk[:, 1:]
+            return out
+        D = np.einsum("dnk,nak->kda", Xe, dG)
+        dphi = np.einsum("iak,kad->kid", dN, np.linalg.inv(D))            # (k, nl, 3)
+        out["grad_p"] = np.einsum("ik,kid->kd", P, dphi)
+        out["grad_u"] = np.einsum("ika,kid->kad", U, dphi)
+        return out
+
+    def _recovery(self):
+        """(TetRecovery of the mesh, recovered nodal gradients (nrec, 3, 4) of p, u_x, u_y, u_z), built
+        on first use (the recovery on the system: it depends on the mesh alone)."""
+        if self._rec is None:
+            sy = self.system
+            R = sy.__dict__.get("_tet_recovery")
+            if R is None:
+                from .recovery3d import TetRecovery
+                m = sy.mesh
+                bnd = np.unique(m.topo.facets[:, m.topo.f2t[1] < 0])
+                # lesion surfaces (facet tag i + 1 = region i + 1): two-sided fits at their vertices
+                surf = {s: (np.unique(m.topo.facets[:, m.facets_tagged(s)]), e.centre, e.axes)
+                        for s, e in m.surfaces.items() if s > 0}
+                R = sy._tet_recovery = TetRecovery(sy.dofs, sy.doflocs, m.region, sy.degree, bnd, surf)
+            vals = np.column_stack([self.xp, self.xu.reshape(-1, 3)])
+            self._rec = (R, R.nodal(vals))
+        return self._rec
 
     def _where(self, X):
         X = np.asarray(X, dtype=float)
@@ -670,10 +715,11 @@ class Tet3DSolution:
             X = np.vstack([X, extra.reshape(-1, 3)])
         return X
 
-    def error_norms(self, exact, order=None) -> dict:
+    def error_norms(self, exact, order=None, recovered=False) -> dict:
         """L² norms over the discrete domain of the errors in p, u, ∇p, ∇u against
         ``exact(X) -> {"p", "u", "grad_p", "grad_u"}`` (Cartesian, X (k, 3)), by quadrature of order
-        2k + 2 on the element maps (whole-domain norms, not per solid angle)."""
+        2k + 2 on the element maps (whole-domain norms, not per solid angle); ∇p, ∇u are the element
+        gradients (the Galerkin answer's own H¹ error) unless ``recovered``."""
         from skfem.quadrature import get_quadrature
         from skfem.refdom import RefTet
         qX, qW = get_quadrature(RefTet, order or 2 * self.degree + 2)
@@ -682,7 +728,7 @@ class Tet3DSolution:
         for a in range(0, self.mesh.nel, CHUNK):
             el = np.arange(a, min(a + CHUNK, self.mesh.nel))
             elem, ref = np.repeat(el, nq), np.tile(qX, el.size)
-            e = self._at(elem, ref)
+            e = self._at(elem, ref, recovered=recovered)
             _, dG = p2_tet_shape(ref)
             w = np.abs(np.linalg.det(np.einsum("dnk,nak->kda", self.system.X10[:, :, elem], dG))) * np.tile(qW, el.size)
             ex = exact(e["x"])
@@ -808,10 +854,26 @@ class Fem3DBackend(Backend):
         self.degree = degree
         self.name = "fem3d" if degree == 2 else "fem3d-p1"
         self.orders = {"L2": degree + 1.0, "H1": float(degree)}
-        self.certify_order = float(degree)
+        # recovered gradients (module docstring), measured on the off-centre scene a = 0.2, d = 0.3, n = 2:
+        # P2 true errors of the derived fields fall 2.4-2.7x per halving (levels 1 -> 2: order 1.3-1.4),
+        # values 4.7-5.8x, outflow 17x; P1 derived fields and values 2.6-3.5x (levels 2 -> 3)
+        self.certify_order = 1.5 if degree == 2 else 1.0
+        self.quantity_orders = {"p": 2.0, "u": 2.0, "f": 2.0, "outflow": 4.0} if degree == 2 else {}
         self.refinement = (1, range(0, 3))
         self.max_level = 2 if degree == 2 else 3         # a P2 level 3 of the coarsest ball is ~2e6 unknowns
         self.tolerances = [3e-2, 1e-2] if degree == 2 else [1e-1, 5e-2]
+
+    def _solve_tol(self, scene, tol, times=None, **options):
+        """``--tol``: :func:`edema_verify.certify.certify_steady` on nested levels of n = ``tol_n`` at
+        ``certify_order`` with ``quantity_orders``; every quantity evaluated from the recovered
+        gradients. Not reached within ``max_level``: ConvergenceError."""
+        from edema_verify.certify import certify_steady
+        if scene.regime != "steady":
+            raise Unsupported(f"backend {self.name!r} solves steady scenes")
+        return certify_steady(self, scene, tol,
+                              lambda n, level, guess: self._solve(scene, n, level=level, guess=guess, **options),
+                              n0=self.tol_n, order=self.richardson_order(), max_level=self.max_level,
+                              quantity_orders=self.quantity_orders)
 
     def _solve(self, scene, n, level=0, guess=None, solver="auto", curved=None):
         if scene.regime != "steady":
@@ -853,7 +915,7 @@ class Fem3DBackend(Backend):
         xu0, xp0, _ = small.solve_small(solver)
         starts = []
         if isinstance(guess, Tet3DSolution):
-            e = guess.eval(sysm.doflocs.T)
+            e = guess._at(*guess._where(sysm.doflocs.T), recovered=False)     # values only: no recovery
             starts.append(("coarser answer", sysm.free(e["u"].ravel(), e["p"])))
         starts.append(("small-strain answer", sysm.free(xu0, xp0)))
         F0 = sysm.F(np.zeros(sysm.Iu.size + sysm.Ip.size))

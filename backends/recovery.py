@@ -34,11 +34,28 @@ import scipy.sparse as sp
 
 from edema_verify.meshing import AXIS, OUTER, grad_monomials, monomials
 
-__all__ = ["PatchRecovery"]
+__all__ = ["PatchRecovery", "patch_weights", "weighted_pinv"]
 
 _EDGES = ((0, 1), (1, 2), (0, 2))         # scikit-fem's local edges of a triangle (P2 edge dofs 3, 4, 5)
 _COND = 1e-8                              # smallest singular value ratio of an accepted fit
 WIDTH = 0.5                               # Gaussian weights exp(−d²/(2 (WIDTH h)²)) of the patch nodes
+
+
+def patch_weights(dist, h):
+    """Square roots of the Gaussian patch weights exp(−d²/(2 (WIDTH h)²)) of nodes at distances
+    ``dist`` (m, n) from their patch centres, patch radii ``h`` (m,) (any dimension)."""
+    return np.exp(-0.5 * (dist / (WIDTH * h[:, None])) ** 2)
+
+
+def weighted_pinv(V, sw):
+    """Batched weighted least-squares fits (any dimension): for basis values V (m, n, ncoef) at the n
+    nodes of m patches and square-root weights sw (m, n), the maps C (m, ncoef, n) from nodal values
+    to fit coefficients, and which fits are well conditioned (smallest singular value of the
+    weighted V ≥ ``_COND`` × the largest)."""
+    U, s, Wt = np.linalg.svd(sw[..., None] * V, full_matrices=False)
+    good = s[:, -1] >= _COND * s[:, 0]
+    C = np.einsum("mji,mj,mnj->min", Wt, 1.0 / s, U) * sw[:, None, :]
+    return C, good
 
 
 def _powers(k):
@@ -139,11 +156,10 @@ class PatchRecovery:
             c0 = X[:, verts[g]].T[:, :, None]                       # (m, 2, 1)
             P = X[:, idx].transpose(1, 0, 2)                        # (m, 2, n)
             D = P - c0
-            h = np.max(np.hypot(D[:, 0], D[:, 1]), axis=1)          # (m,)
-            sw = np.exp(-0.5 * (np.hypot(D[:, 0], D[:, 1]) / (WIDTH * h[:, None])) ** 2)   # √weights (m, n)
-            U, s, Wt = np.linalg.svd(sw[..., None] * self._basis(D, h, jump, P), full_matrices=False)
-            good = s[:, -1] >= _COND * s[:, 0]
-            C = np.einsum("mji,mj,mnj->min", Wt, 1.0 / s, U) * sw[:, None, :]     # weighted pinv: (m, nc, n)
+            dist = np.hypot(D[:, 0], D[:, 1])                      # (m, n)
+            h = np.max(dist, axis=1)                                # (m,)
+            sw = patch_weights(dist, h)
+            C, good = weighted_pinv(self._basis(D, h, jump, P), sw)
             j = np.flatnonzero(good)
             for r in regions:
                 self._where[verts[g[j]], r] = np.stack([np.full(j.size, len(self._groups)), np.arange(j.size)], -1)

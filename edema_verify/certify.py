@@ -30,7 +30,8 @@ tol, the plain finest answer otherwise.
 **Predicted resolution.** Once a triple is asymptotic but not yet accurate enough,
 the grid that meets tol/2 is predicted from the observed constant (est ∝ n^{−p},
 n^{−(p+1)} for the extrapolated answer) and solved directly instead of doubling up
-to it: a pair (n*/2, n*) for the plain answer (its ratio was verified on the
+to it (when it lies within one doubling, only where the pair costs less than the
+doubling: 2- and 3-D grids, ``dim``): a pair (n*/2, n*) for the plain answer (its ratio was verified on the
 coarse triple; the pair's difference must agree with the prediction within ×4,
 else refinement continues by doubling with triple checks), a triple for the
 extrapolated one. A grid already solved within REUSE (×1.15) above the predicted
@@ -145,15 +146,24 @@ class _Memo:
         self.cache = {}
 
 
+def _pair_cheaper(factor: float, dim: int) -> bool:
+    """A predicted pair (n*/2, n*), n* = factor·n, costs less than doubling to 2n (work ∝ n^dim)
+    on 2- and 3-D grids; in 1-D the doubling (which also gives a triple) is kept."""
+    return dim >= 2 and (factor / 2.0) ** dim + factor ** dim < 2.0 ** dim
+
+
 def _beyond(backend, tol, cells, max_cells):
     return ConvergenceError(f"{backend.name}: tolerance {tol:g} needs about {cells:.0f} cells, beyond the "
                             f"{max_cells} allowed")
 
 
 def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=False, max_level=12,
-                   extra_points=(), quantity_orders=None):
+                   extra_points=(), quantity_orders=None, dim=1, asymptotic_order=None):
     """The certified steady answer of a nested-grid backend (module docstring); ``quantity_orders``
-    as in :func:`richardson_estimates`.
+    as in :func:`richardson_estimates`; ``dim``: the grids' dimension (the work of grid n ∝ n^dim
+    decides between doubling and a predicted pair); ``asymptotic_order``: the order the asymptotic
+    test checks, ρ ≥ 2^(it − ½) (default ``order``; a backend whose ``order`` is a measured rate
+    above its theoretical one states the theoretical one here).
 
     ``solve_level(n, level, guess)`` returns the verified Solution on grid (n, level)
     (n base cells refined 2^level times). Returns a Solution whose ``error_estimate``
@@ -165,6 +175,7 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
     history, work = [], {"setup": 0.0}
     max_cells = n0 * 2 ** max_level
     top = 2.0 ** order
+    rho_min = None if asymptotic_order is None else 2.0 ** (asymptotic_order - 0.5)
 
     memos, solved = [], {}
 
@@ -216,7 +227,7 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
         if len(seq) < 3:
             continue
         d1, d2 = Q.diff(seq[-3], seq[-2]), Q.diff(seq[-2], seq[-1])
-        est, asym, rho = richardson_estimates(d1, d2, order, tol, quantity_orders=quantity_orders)
+        est, asym, rho = richardson_estimates(d1, d2, order, tol, rho_min=rho_min, quantity_orders=quantity_orders)
         record("triple", seq, est, rho, asymptotic=all(asym.values()))
         ext_est = None
         if extrapolate and all(asym.values()):
@@ -236,7 +247,7 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
             factor = max((v * MARGIN / tol) ** (1.0 / (order + 1.0)) for v in ext_est.values())
         else:
             factor = max((v * MARGIN / tol) ** (1.0 / order) for v in est.values())
-        if factor <= 2.0:
+        if factor <= 2.0 and not _pair_cheaper(factor, dim):
             continue
         n_target = n_fin * factor
         if n_target > max_cells:

@@ -325,13 +325,16 @@ def _import_gmsh():
     return gmsh
 
 
-def coarse_mesh(lesions, n: int, symmetric: bool = False, lesion_cells: int = 3) -> MeridianMesh:
+def coarse_mesh(lesions, n: int, symmetric: bool = False, lesion_cells: int = 3, base_n=None) -> MeridianMesh:
     """The coarse meridian mesh (gmsh) for spherical lesions on the axis, ``lesions`` =
     ((z_c, a), ...): element size h = 1/n, at most a/3 next to a lesion circle (growing
-    from there at slope ½; ``lesion_cells`` sets that a/3). ``symmetric`` meshes z ≥ 0 and mirrors it (every lesion
-    centred at the origin), so the mesh is exactly symmetric about z = 0."""
+    from there at slope ½; ``lesion_cells`` sets that a/3); with ``base_n``, base_n/n times the
+    size field of n = base_n (the whole mesh, grading included, scaled by one factor).
+    ``symmetric`` meshes z ≥ 0 and mirrors it (every lesion centred at the origin), so the mesh is
+    exactly symmetric about z = 0."""
     gmsh = _import_gmsh()
-    h = 1.0 / n
+    scale = 1.0 if base_n is None else base_n / n
+    h = 1.0 / (n if base_n is None else base_n)
     circles = [Circle(0.0, 1.0), Circle(0.0, 0.0)] + [Circle(float(zc), float(a)) for zc, a in lesions]
     h_les = [min(h, a / float(lesion_cells)) for _, a in lesions]
 
@@ -339,7 +342,7 @@ def coarse_mesh(lesions, n: int, symmetric: bool = False, lesion_cells: int = 3)
         s = h
         for (zc, a), hl in zip(lesions, h_les):
             s = min(s, hl + 0.5 * abs(math.hypot(x, y - zc) - a))
-        return s
+        return scale * s
 
     with _lock:
         started = not gmsh.isInitialized()
@@ -359,7 +362,7 @@ def coarse_mesh(lesions, n: int, symmetric: bool = False, lesion_cells: int = 3)
                 occ.fragment(halves[:1], halves[1:])
             occ.synchronize()
             for opt, v in (("Mesh.MeshSizeExtendFromBoundary", 0), ("Mesh.MeshSizeFromPoints", 0),
-                           ("Mesh.MeshSizeFromCurvature", 0), ("Mesh.Algorithm", 6), ("Mesh.MeshSizeMax", h)):
+                           ("Mesh.MeshSizeFromCurvature", 0), ("Mesh.Algorithm", 6), ("Mesh.MeshSizeMax", scale * h)):
                 gmsh.option.setNumber(opt, v)
             gmsh.model.mesh.setSizeCallback(size)
             gmsh.model.mesh.generate(2)
@@ -411,11 +414,12 @@ def _mirror(p, t):
 
 
 @functools.lru_cache(maxsize=24)
-def meridian_mesh(lesions: tuple, n: int, level: int = 0, symmetric: bool = False, lesion_cells: int = 3) -> MeridianMesh:
+def meridian_mesh(lesions: tuple, n: int, level: int = 0, symmetric: bool = False, lesion_cells: int = 3,
+                  base_n=None) -> MeridianMesh:
     """The checked mesh (n, level) for ``lesions`` = ((z_c, a), ...), cached (levels are built from
-    the cached previous level, so they are nested); ``lesion_cells``: :func:`coarse_mesh`."""
-    m = (coarse_mesh(lesions, n, symmetric, lesion_cells) if level == 0
-         else meridian_mesh(lesions, n, level - 1, symmetric, lesion_cells).refined())
+    the cached previous level, so they are nested); ``lesion_cells``, ``base_n``: :func:`coarse_mesh`."""
+    m = (coarse_mesh(lesions, n, symmetric, lesion_cells, base_n) if level == 0
+         else meridian_mesh(lesions, n, level - 1, symmetric, lesion_cells, base_n).refined())
     m.check(curved=True)
     return m
 

@@ -172,6 +172,44 @@ def test_assembled_jacobian_is_the_residual_derivative(kin):
         assert np.all(np.log2(np.array(errs[:-1]) / np.array(errs[1:])) > 1.9), errs
 
 
+@pytest.mark.parametrize("kin", ["small", "finite"])
+@pytest.mark.parametrize("degree, G", [(2, 2.0), (2, math.inf), (4, 1.0)])
+def test_coupled_jacobian_is_the_blockwise_one(kin, degree, G):
+    """MeridianSystem.coupled_jacobian (one interleaved matrix from the scalar maps and the pointwise
+    tangent, what the finite-strain Newton factorises) equals :meth:`jacobian`'s four blocks, which
+    the Taylor test above checks against the residual, Robin blocks included."""
+    sc = scene(a=0.25, d=0.3, gamma=G, kinematics=kin, Y=3.0)
+    sy = axisym.MeridianSystem(sc, axisym.mesh_for(sc, 3, 0), degree, True)
+    X = sy.bp.doflocs
+    xu = np.zeros(2 * sy.nd)
+    xu[0::2] = 0.2 * X[0] * (1 - X[0] ** 2 - X[1] ** 2) * (1 + 0.5 * np.sin(3 * X[1]))
+    xu[1::2] = 0.1 * np.cos(2 * X[0]) * X[1]
+    xp = 1.0 + 0.5 * np.cos(3 * X[1]) * (1 - X[0] ** 2)
+    K, C = sy.jacobian(xu, xp), sy.coupled_jacobian(xu, xp)
+    i = np.arange(2 * sy.nd)
+    iu, ip = 3 * (i // 2) + i % 2, 3 * np.arange(sy.nd) + 2
+    for b, (r, c) in {"uu": (iu, iu), "up": (iu, ip), "pu": (ip, iu), "pp": (ip, ip)}.items():
+        assert abs(C[r][:, c] - K[b]).max() <= 1e-13 * abs(K[b]).max(), b
+
+
+def test_scaled_grids_refine_the_whole_mesh_by_one_factor():
+    """--tol's grids n > tol_n (``base_n``) are base_n/n times grid base_n's size field, at the lesion
+    circle too, so a grid certify predicts is finer where the error sits; a plain n only refines the
+    ball away from the lesion (its level-0 cells at the circle stay a/lesion_cells)."""
+    sc = scene(a=0.2, d=0.3)
+
+    def sizes(m):
+        c = m.p[:, m.t].mean(axis=1)
+        L = np.max([np.hypot(*(m.p[:, m.t[i]] - m.p[:, m.t[(i + 1) % 3]])) for i in range(3)], axis=0)
+        dist = np.abs(np.hypot(c[0], c[1] - 0.3) - 0.2)
+        return L[dist < 0.05].max(), L[dist > 0.4].max()
+    near2, far2 = sizes(axisym.mesh_for(sc, 2, 0, 4))
+    near8, far8 = sizes(axisym.mesh_for(sc, 8, 0, 4, base_n=2))
+    plain8 = sizes(axisym.mesh_for(sc, 8, 0, 4))
+    assert 0.2 <= near8 / near2 <= 0.4 and 0.2 <= far8 / far2 <= 0.4, (near8 / near2, far8 / far2)
+    assert plain8[0] == pytest.approx(near2, rel=0.05) and plain8[1] <= 0.4 * far2
+
+
 @pytest.mark.parametrize("which", ["off-centre", "axisym-robin", "axisym-dirichlet"])
 def test_direct_small_strain_systems_are_the_forms_jacobian(which):
     """MeridianSystem.small_operators (element matrices from Gram blocks, assembled once) equal the

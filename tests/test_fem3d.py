@@ -343,7 +343,9 @@ def test_periphery_maxima_are_in_the_tissue_and_dominate_a_sample(two_lesions_p2
     F = s.fields(X[healthy])
     for k, fld in s.PERIPHERY.items():
         assert per[k] >= np.max(F[fld]) - 1e-12, k
-        assert all(L.level(loc[k]) >= 1.0 - 1e-6 for L in les), k
+        # recovered gradients put the maxima on the lesion surface, whose curved P2 faces at n = 1 lie
+        # up to ~1e-4 (in the level function) inside the analytic sphere (measured 7.4e-5)
+        assert all(L.level(loc[k]) >= 1.0 - 5e-4 for L in les), k
         assert np.linalg.norm(loc[k]) <= 1.0 + 1e-9
 
 

@@ -641,13 +641,13 @@ class _Steady:
         self.answers.append(sol)
         return sol
 
-    def certify(self, tol, n0=10, extrapolate=False, max_level=12):
+    def certify(self, tol, n0=10, extrapolate=False, max_level=12, order=2.0, **kw):
         from edema_verify.certify import certify_steady
 
         class Backend:
             name = "synthetic"
-        return certify_steady(Backend(), self.scene, tol, self, n0=n0, order=2.0, extrapolate=extrapolate,
-                              max_level=max_level)
+        return certify_steady(Backend(), self.scene, tol, self, n0=n0, order=order, extrapolate=extrapolate,
+                              max_level=max_level, **kw)
 
     def grids(self):
         return [n * 2 ** level for n, level, _ in self.calls]
@@ -691,6 +691,50 @@ def test_certify_steady_jumps_to_the_predicted_pair_from_the_finest_answer():
     assert sol is g.answers[4] and est["relative"] <= tol
     true_u = 0.5 * (2 * n_b) ** -2.0 / (1 + 0.5 * (2 * n_b) ** -2.0)
     assert true_u <= est["u"]
+
+
+@pytest.mark.parametrize("dim", [1, 2])
+def test_certify_steady_within_one_doubling_pairs_in_2d_and_doubles_in_1d(dim):
+    """An exact order-4.5 sequence whose first triple (10, 20, 40) is asymptotic with an estimate 1.1 tol:
+    the grid that meets tol/2 lies within one doubling (factor 2.2^(1/4.5) = 1.19). On 2-D grids the pair
+    (⌈n*/2⌉, 2⌈n*/2⌉) costs 1.25 factor² = 1.8 of the 40-cell work against 4 for the doubling, so it is
+    solved from the 40-cell answer and certifies; in 1-D (pair 1.8 against 2) the doubling to 80 cells
+    is kept."""
+    from edema_verify.certify import _pair_cheaper
+    assert _pair_cheaper(1.19, 2) and not _pair_cheaper(1.8, 2) and not _pair_cheaper(1.01, 1)
+    assert _pair_cheaper(1.9, 3) and not _pair_cheaper(1.95, 3)
+    c = 1e-3
+    g = _Steady(lambda N: c * N ** -4.5)
+    est1 = 1.5 * c * (20.0 ** -4.5 - 40.0 ** -4.5) / (2.0 ** 4.5 - 1.0)      # the first triple's estimate
+    tol = est1 / 1.1
+    sol = g.certify(tol, order=4.5, dim=dim)
+    h = sol.error_estimate["details"]["history"]
+    assert h[0]["kind"] == "triple" and h[0]["asymptotic"] and h[0]["estimate"] == pytest.approx(est1, rel=1e-3)
+    if dim == 2:
+        n_b = math.ceil(40 * (2.0 * h[0]["estimate"] / tol) ** (1 / 4.5) / 2.0)
+        assert [(n, lv) for n, lv, _ in g.calls] == [(10, 0), (10, 1), (10, 2), (n_b, 0), (n_b, 1)]
+        assert g.calls[3][2] is g.answers[2] and h[-1]["kind"] == "predicted pair"
+    else:
+        assert [(n, lv) for n, lv, _ in g.calls] == [(10, 0), (10, 1), (10, 2), (10, 3)]
+    assert sol.error_estimate["relative"] <= tol and c * g.grids()[-1] ** -4.5 <= sol.error_estimate["u"]
+
+
+def test_certify_steady_asymptotic_order_sets_the_asymptotic_test_only():
+    """``asymptotic_order``: with order 4.5 (a measured rate) the asymptotic test is ρ ≥ 2^4 = 16; a
+    sequence at ratio 14 (order 3.81) is not asymptotic, so the levels go on to the cap. Stated at
+    the theoretical 4 the test is ρ ≥ 2^3.5, the same triple is asymptotic and certifies with the same
+    estimate formula, 1.5 d₂/(ρ − 1), which bounds the true error of a sequence that stays at ρ."""
+    from edema_verify.errors import ConvergenceError
+    c, q = 1e-3, math.log2(14.0)
+    tol = 1.5 * c * (20.0 ** -q - 40.0 ** -q) / 13.0 * 1.01
+    with pytest.raises(ConvergenceError):
+        _Steady(lambda N: c * N ** -q).certify(tol, order=4.5, max_level=3)
+    g = _Steady(lambda N: c * N ** -q)
+    sol = g.certify(tol, order=4.5, max_level=3, asymptotic_order=4.0)
+    h = sol.error_estimate["details"]["history"]
+    assert [(n, lv) for n, lv, _ in g.calls] == [(10, 0), (10, 1), (10, 2)] and h[0]["asymptotic"]
+    assert h[0]["rho"] == pytest.approx(14.0, rel=1e-3)
+    assert c * 40.0 ** -q <= sol.error_estimate["u"] <= tol
 
 
 def test_certify_steady_a_lucky_pair_is_bounded_by_its_prediction():

@@ -71,13 +71,18 @@ element gradients 2.9–3.0 and 3.8–4.0, recovered gradients 4.0–4.9 and 5.3
 quantities (a = 0.2, d = 0.3) the ratios per halving once asymptotic are 10–27 (P3) and 13–33 (P4),
 the periphery maxima faster and less regularly, so ``certify_order`` is 3.5 and 4.5: with SAFETY
 1.5 the Richardson estimate still bounds the error for any true order ≥ k (1.5 (2^k − 1)/(2^q − 1)
-≥ 1). Their errors sit at the lesion: n = 2 and n = 5 give the same errors, so P3/P4 use n = 2
-and a/4 at the circle (``lesion_cells``). The periphery floor applies only where the last ratio
-exceeds 2^(q+½) (a crossing), at ``MAX_FLOOR_HO`` × the last difference. P4 small strain certifies
-1e-6 at n = 2, level 3 (2.8e5 unknowns) in 6.4–7.6 s on a quiet machine (estimate ÷ true error
-1.8–9.8 over every quantity; each level's gradient recovery is built in a background thread while
-its linear solves run, :meth:`MeridianSystem.prefetch_recovery`); finite strain in 46 s (the coupled
-Newton: SuperLU on the nonsymmetric Jacobian and its pointwise-tangent assembly). P3 certifies 1e-5 at level 4 (6.2e5 unknowns, estimate 7.7e-7,
+≥ 1), and the asymptotic test checks k (ρ ≥ 2^(k − ½), ``asymptotic_order``). Their errors sit at the
+lesion: n = 2 and n = 5 give the same errors, so P3/P4 use n = 2 and a/4 at the circle
+(``lesion_cells``). The --tol grids n > tol_n scale the whole size field of n = tol_n by tol_n/n
+(``base_n``), so a predicted pair (a grid within one doubling costs less as a pair in 2-D:
+``certify_steady(dim=2)``) is finer at the circle too. The periphery floor applies only where the
+last ratio exceeds 2^(q+½) (a crossing) or is unknown (a pair), at ``MAX_FLOOR_HO`` × the last
+difference. P4 small strain certifies 1e-6 (a = 0.2, Γ̄ = 1) at d = 0.3 and 0.6 from the level-2
+triple and a pair at n = 10 (3e5 unknowns) in 6–8 s quiet, at d = 0 after level 3 in 13–15 s
+(each level's gradient recovery is built in a background thread while its linear solves run,
+:meth:`MeridianSystem.prefetch_recovery`); finite strain in 41 s (d = 0.6), 49 s (0.3), 80 s (0):
+one coupled Jacobian per level (:meth:`MeridianSystem.coupled_jacobian`) factorised by SuperLU, the
+LU about half of each level's time. P3 certifies 1e-5 at level 4 (6.2e5 unknowns, estimate 7.7e-7,
 ÷ true error 1.15–2.93) in 38 s; on the n = 4, a/3 meshes its principal compressive stress maximum
 stalled near 1e-6 (true error 1.9e-6 → 1.2e-6 from level 2 to 3 while the difference was 7.7e-7),
 so P3 is offered for tolerances down to 1e-5 only.
@@ -113,6 +118,7 @@ MAX_FLOOR_HO = 0.5     # the same for P3/P4, where the last ratio exceeds 2^(q+1
 #: ratio is 0.61 x the last difference (d = 0, Γ̄ = 1, below), so 0.8 bounds it with a margin of 1.3;
 #: at 1.0 a maximum past a crossing was estimated at 10.5 x its true error (finite, d = 0.6, tol 3e-3)
 MAX_FLOOR_P2 = 0.8
+EST_ROUND = 1e-12      # no relative estimate below the rounding of the evaluation (a P4 outflow: 4e-13)
 AUTO_DIRECT = 15_000     # unknowns per block above which "auto" switches to multigrid CG (measured crossover)
 #: the same for the elasticity block per degree: P3/P4 rows are denser (Gauss–Seidel sweeps cost more, CG needs
 #: more of them), SuperLU wins longer (measured at 1.5e5 P4 unknowns: 2.0 s against 3.7 s; the pressure block
@@ -1169,7 +1175,9 @@ class AxisymBackend(Backend):
         that moves from level to level, and it converges less regularly than the fields (d = 0,
         Γ̄ = 1, P2: max_stretch_r differences 2.6e-4, 2.6e-4, 3.6e-5, 4.1e-6, then a true error of
         2.5e-6 = 0.61 × the last difference, which Richardson alone put at 2.3e-6: its last ratio, 8.8,
-        is above 2^2.5). When the floor
+        is above 2^2.5). A predicted pair (two grids: no ratio) floors every maximum (a maximum on a
+        ridge, d = 0, converges irregularly: P4 max_stretch errors 1.9e-9, 1.7e-10 at levels 2, 3, then
+        3.5e-10, 6.3e-11 on the pair). No estimate is below ``EST_ROUND`` (rounding). When the floor
         exceeds tol the certification reruns at a tighter target (solved levels are reused)."""
         from edema_verify.certify import certify_steady
         from edema_verify.quantities import estimated, probe, relative_differences, steady_quantities, worst
@@ -1183,6 +1191,13 @@ class AxisymBackend(Backend):
                 g = done.get((n, lev - 1), guess) if scene.kinematics == "finite" else None
                 done[(n, lev)] = self._solve(scene, n, level=lev, guess=g, base_n=self.tol_n, **options)
             return done[(n, lev)]
+
+        def diff(a, b):
+            P = probe(a)
+            return relative_differences(steady_quantities(a, P), steady_quantities(b, P))
+
+        def ratios(d0, d):
+            return {k: d0[k] / d[k] if d[k] > 0 else math.inf for k in AxisymSolution.PERIPHERY}
         target = tol
         for _ in range(6):
             sol = certify_steady(self, scene, target, level, n0=self.tol_n, order=self.richardson_order(),
@@ -1192,13 +1207,10 @@ class AxisymBackend(Backend):
             prev, prev2 = done.get((n_, l_ - 1)), done.get((n_, l_ - 2))
             est = sol.error_estimate
             if prev is not None:
-                P = probe(prev)
-                d = relative_differences(steady_quantities(prev, P), steady_quantities(sol, P))
+                d = diff(prev, sol)
                 r = {}
                 if self.degree > 1 and prev2 is not None:
-                    P2_ = probe(prev2)
-                    d0 = relative_differences(steady_quantities(prev2, P2_), steady_quantities(prev, P2_))
-                    r = {k: d0[k] / d[k] if d[k] > 0 else math.inf for k in AxisymSolution.PERIPHERY}
+                    r = ratios(diff(prev2, prev), d)
                 for k in AxisymSolution.PERIPHERY:
                     # P2–P4: a floor only where the last ratio is implausibly fast (> 2^(q+½): a crossing,
                     # the difference says little about the finer error) or unknown, there MAX_FLOOR_P2 (P2)
@@ -1207,6 +1219,8 @@ class AxisymBackend(Backend):
                         est[k] = max(est[k], MAX_FLOOR * d[k])
                     elif r.get(k, math.inf) > 2.0 ** (self.certify_order + 0.5):
                         est[k] = max(est[k], self._crossing_floor * d[k])
+            for k in estimated(est):
+                est[k] = max(est[k], EST_ROUND)
             est["relative"] = worst(estimated(est))
             if est["relative"] <= tol:
                 est["method"] += (f"; periphery maxima at least {MAX_FLOOR:g} x their last difference"

@@ -30,8 +30,9 @@ tol, the plain finest answer otherwise.
 **Predicted resolution.** Once a triple is asymptotic but not yet accurate enough,
 the grid that meets tol/2 is predicted from the observed constant (est ∝ n^{−p},
 n^{−(p+1)} for the extrapolated answer) and solved directly instead of doubling up
-to it (when it lies within one doubling, only where the pair costs less than the
-doubling: 2- and 3-D grids, ``dim``): a pair (n*/2, n*) for the plain answer (its ratio was verified on the
+to it (in 1-D when it lies beyond one doubling; on 2- and 3-D grids, ``dim``, also within one
+doubling where the pair costs less, and not where the doubled grid is predicted to meet tol at
+no more cost): a pair (n*/2, n*) for the plain answer (its ratio was verified on the
 coarse triple; the pair's difference must agree with the prediction within ×4,
 else refinement continues by doubling with triple checks), a triple for the
 extrapolated one. A grid already solved within REUSE (×1.15) above the predicted
@@ -90,11 +91,17 @@ def richardson_estimates(d1: dict, d2: dict, order: float, tol: float, rho_min=N
         rho[k] = r
         est[k] = SAFETY * b / (min(max(r, 1.5), ratio_cap(order, quantity_orders, k)) - 1.0)
         asym[k] = b <= floor or r >= low
-        if not asym[k] and max(a, b) <= tol / (10.0 * SAFETY):
+        if _noise(a, b, r, low, tol):
             # both differences far below tol with an erratic ratio: rounding noise (e.g. u ≡ 0
             # when Γ̄ = 0), resolved; the noise amplitude bounds the error
             asym[k], est[k] = True, SAFETY * max(a, b)
     return est, asym, rho
+
+
+def _noise(a, b, r, low, tol) -> bool:
+    """Differences d₁ = a, d₂ = b (ratio r) that are noise: not asymptotic (b above the rounding floor,
+    r < ``low``) and both far below tol (:func:`richardson_estimates`)."""
+    return not (b <= max(ROUND_REL, 1e-3 * tol) or r >= low) and max(a, b) <= tol / (10.0 * SAFETY)
 
 
 class _Evaluator:
@@ -146,10 +153,14 @@ class _Memo:
         self.cache = {}
 
 
-def _pair_cheaper(factor: float, dim: int) -> bool:
-    """A predicted pair (n*/2, n*), n* = factor·n, costs less than doubling to 2n (work ∝ n^dim)
-    on 2- and 3-D grids; in 1-D the doubling (which also gives a triple) is kept."""
-    return dim >= 2 and (factor / 2.0) ** dim + factor ** dim < 2.0 ** dim
+def _doubling_preferred(factor: float, dim: int, order: float) -> bool:
+    """Refine by doubling (its triple verifies it) rather than jump to the predicted pair (n*/2, n*),
+    n* = factor·n (the finest grid so far n): in 1-D when the doubled grid meets tol/MARGIN (factor ≤ 2);
+    on 2- and 3-D grids (work ∝ n^dim) when the doubled grid is predicted to meet tol (factor ≤
+    2·MARGIN^(1/order)) and costs no more than the pair."""
+    if dim <= 1:
+        return factor <= 2.0
+    return factor <= 2.0 * MARGIN ** (1.0 / order) and 2.0 ** dim <= (factor / 2.0) ** dim + factor ** dim
 
 
 def _beyond(backend, tol, cells, max_cells):
@@ -161,7 +172,7 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
                    extra_points=(), quantity_orders=None, dim=1, asymptotic_order=None):
     """The certified steady answer of a nested-grid backend (module docstring); ``quantity_orders``
     as in :func:`richardson_estimates`; ``dim``: the grids' dimension (the work of grid n ∝ n^dim
-    decides between doubling and a predicted pair); ``asymptotic_order``: the order the asymptotic
+    decides between doubling and a predicted pair, :func:`_doubling_preferred`); ``asymptotic_order``: the order the asymptotic
     test checks, ρ ≥ 2^(it − ½) (default ``order``; a backend whose ``order`` is a measured rate
     above its theoretical one states the theoretical one here).
 
@@ -207,7 +218,7 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
                         "level": lv(seq[-1]) - lv(seq[0]),
                         "estimate": worst(est), "worst": k, "rho": None if rho is None else rho[k], **more})
 
-    n_b, level, seq, predicted = n0, 0, [], None
+    n_b, level, seq, predicted, noise = n0, 0, [], None, set()
     while True:
         seq.append(run(n_b, level, seq[-1] if seq else None))
         level += 1
@@ -218,7 +229,8 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
             agrees = all(pair[k] <= 4.0 * predicted[k] or d2[k] <= floor for k in pair)
             # a pair difference well below the verified prediction may be a lucky crossing
             # (irregular convergence, e.g. a boundary flux): the prediction bounds it from below
-            est = {k: max(pair[k], predicted[k] / PAIR_SLACK) for k in pair}
+            # (a quantity at its noise level: the whole noise amplitude)
+            est = {k: max(pair[k], predicted[k] if k in noise else predicted[k] / PAIR_SLACK) for k in pair}
             record("predicted pair", seq, est, agrees_with_prediction=agrees)
             if agrees and worst(est) <= tol:
                 return finish(seq[-1], est, "richardson (pair at the predicted grid; ratio verified on the "
@@ -247,7 +259,7 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
             factor = max((v * MARGIN / tol) ** (1.0 / (order + 1.0)) for v in ext_est.values())
         else:
             factor = max((v * MARGIN / tol) ** (1.0 / order) for v in est.values())
-        if factor <= 2.0 and not _pair_cheaper(factor, dim):
+        if _doubling_preferred(factor, dim, order + (ext_est is not None)):
             continue
         n_target = n_fin * factor
         if n_target > max_cells:
@@ -257,7 +269,10 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
             n_b, predicted = max(1, int(math.ceil(n_target / 4.0))), None
         else:                                            # a pair ending at n_target
             n_b = max(1, int(math.ceil(n_target / 2.0)))
-            predicted = {k: est[k] * (n_fin / (2.0 * n_b)) ** order for k in est}
+            # noise does not fall with the grid: its estimate is carried over unscaled
+            low = 2.0 ** (order - 0.5) if rho_min is None else rho_min
+            noise = {k for k in est if _noise(d1.get(k, math.inf), d2[k], rho[k], low, tol)}
+            predicted = {k: est[k] if k in noise else est[k] * (n_fin / (2.0 * n_b)) ** order for k in est}
         # a grid already solved at most REUSE above the predicted base starts the new sequence
         # (its finest grid is then n_target at most REUSE larger): one solve fewer. Only the
         # extrapolated triple can reuse one: a pair's base ceil(n_target / 2) exceeds n_fin, the

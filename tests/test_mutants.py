@@ -698,11 +698,10 @@ def test_certify_steady_within_one_doubling_pairs_in_2d_and_doubles_in_1d(dim):
     """An exact order-4.5 sequence whose first triple (10, 20, 40) is asymptotic with an estimate 1.1 tol:
     the grid that meets tol/2 lies within one doubling (factor 2.2^(1/4.5) = 1.19). On 2-D grids the pair
     (⌈n*/2⌉, 2⌈n*/2⌉) costs 1.25 factor² = 1.8 of the 40-cell work against 4 for the doubling, so it is
-    solved from the 40-cell answer and certifies; in 1-D (pair 1.8 against 2) the doubling to 80 cells
-    is kept."""
-    from edema_verify.certify import _pair_cheaper
-    assert _pair_cheaper(1.19, 2) and not _pair_cheaper(1.8, 2) and not _pair_cheaper(1.01, 1)
-    assert _pair_cheaper(1.9, 3) and not _pair_cheaper(1.95, 3)
+    solved from the 40-cell answer and certifies; in 1-D the doubling to 80 cells is kept."""
+    from edema_verify.certify import _doubling_preferred
+    assert not _doubling_preferred(1.19, 2, 4.5) and _doubling_preferred(1.19, 1, 4.5)
+    assert not _doubling_preferred(1.9, 3, 4.5) and _doubling_preferred(1.95, 3, 4.5)
     c = 1e-3
     g = _Steady(lambda N: c * N ** -4.5)
     est1 = 1.5 * c * (20.0 ** -4.5 - 40.0 ** -4.5) / (2.0 ** 4.5 - 1.0)      # the first triple's estimate
@@ -717,6 +716,27 @@ def test_certify_steady_within_one_doubling_pairs_in_2d_and_doubles_in_1d(dim):
     else:
         assert [(n, lv) for n, lv, _ in g.calls] == [(10, 0), (10, 1), (10, 2), (10, 3)]
     assert sol.error_estimate["relative"] <= tol and c * g.grids()[-1] ** -4.5 <= sol.error_estimate["u"]
+
+
+@pytest.mark.parametrize("dim", [1, 2])
+def test_certify_steady_doubles_in_2d_where_the_doubled_grid_meets_tol_for_less(dim):
+    """The first triple's estimate 18 tol (order 4.5): the grid for tol/2 is a factor 36^(1/4.5) = 2.22
+    beyond the 40-cell one, past one doubling, so 1-D jumps to the predicted pair; on 2-D grids the
+    doubled grid is predicted at 18 tol/2^4.5 = 0.8 tol and costs 4 against the pair's 1.25·2.22² = 6.2,
+    so it doubles, and the triple (20, 40, 80) certifies."""
+    from edema_verify.certify import _doubling_preferred
+    assert _doubling_preferred(2.22, 2, 4.5) and not _doubling_preferred(2.22, 1, 4.5)
+    assert not _doubling_preferred(2.4, 2, 4.5)                       # the doubled grid would miss tol
+    c = 1e-3
+    g = _Steady(lambda N: c * N ** -4.5)
+    tol = 1.5 * c * (20.0 ** -4.5 - 40.0 ** -4.5) / (2.0 ** 4.5 - 1.0) / 18.0
+    sol = g.certify(tol, order=4.5, dim=dim)
+    kinds = [x["kind"] for x in sol.error_estimate["details"]["history"]]
+    if dim == 2:
+        assert [(n, lv) for n, lv, _ in g.calls] == [(10, 0), (10, 1), (10, 2), (10, 3)] and kinds == ["triple"] * 2
+    else:
+        assert g.calls[3][0] != 10 and kinds[-1] == "predicted pair"
+    assert sol.error_estimate["relative"] <= tol
 
 
 def test_certify_steady_asymptotic_order_sets_the_asymptotic_test_only():

@@ -274,7 +274,7 @@ def test_tol_driver_on_finite_strain(monkeypatch):
     # ratio rule "unknown" also floors, there at MAX_FLOOR_P2)
     f = getattr(be, "_crossing_floor", axisym.MAX_FLOOR)
     for k in estimated(est):
-        assert est[k] == (f * d[k] if k in AxisymSolution.PERIPHERY else 0.0), k
+        assert est[k] == max(f * d[k] if k in AxisymSolution.PERIPHERY else 0.0, axisym.EST_ROUND), k
     assert all(d[k] > 0 for k in AxisymSolution.PERIPHERY)
     assert est["relative"] == max(f * d[k] for k in AxisymSolution.PERIPHERY)
     assert f"periphery maxima at least {f:g} x their last difference" in est["method"]
@@ -297,7 +297,7 @@ def test_tol_driver_floor_only_past_the_crossing_ratio_for_p3(monkeypatch):
     crossing = 2.0 ** (be.certify_order + 0.5)
     assert any(r > crossing for r in ratio.values()) and any(r <= crossing for r in ratio.values()), ratio
     for k, r in ratio.items():
-        assert sol.error_estimate[k] == (0.5 * d[k] if r > crossing else 0.0), (k, r)
+        assert sol.error_estimate[k] == max(0.5 * d[k] if r > crossing else 0.0, axisym.EST_ROUND), (k, r)
     assert "where its ratio exceeds 2^(q+1/2)" in sol.error_estimate["method"]
 
 

@@ -739,6 +739,21 @@ def test_certify_steady_doubles_in_2d_where_the_doubled_grid_meets_tol_for_less(
     assert sol.error_estimate["relative"] <= tol
 
 
+def test_certify_steady_a_pair_keeps_the_noise_amplitude_of_a_noisy_quantity():
+    """u converges at order 4.5 and drives a predicted pair within one doubling (2-D); p carries only
+    noise: erratic differences of 1e-6, far below tol (ratio 1), so the triple estimates it at the
+    noise amplitude 1.5e-6. Noise does not fall with the grid: the pair keeps that amplitude for p
+    (scaled by (40/48)^4.5 and halved, as a converging quantity's prediction is, it would be 3.3e-7)."""
+    c = 1e3
+    ep = {10: 2e-6, 20: 1e-6, 40: 2e-6}
+    g = _Steady(lambda N: c * N ** -4.5, lambda N: ep.get(N, 1.5e-6 + 1e-7 * math.sin(N)))
+    est1 = 1.5 * c * (20.0 ** -4.5 - 40.0 ** -4.5) / (2.0 ** 4.5 - 1.0)
+    sol = g.certify(est1 / 1.1, order=4.5, dim=2)
+    h = sol.error_estimate["details"]["history"]
+    assert [x["kind"] for x in h] == ["triple", "predicted pair"] and g.calls[3][0] != 10
+    assert sol.error_estimate["p"] >= 1.5 * 1e-6 * (1 - 1e-6)
+
+
 def test_certify_steady_asymptotic_order_sets_the_asymptotic_test_only():
     """``asymptotic_order``: with order 4.5 (a measured rate) the asymptotic test is ρ ≥ 2^4 = 16; a
     sequence at ratio 14 (order 3.81) is not asymptotic, so the levels go on to the cap. Stated at

@@ -471,9 +471,10 @@ class MeridianSystem:
         for m, (i, j) in enumerate(zip(*_PACK)):
             dH[m, ..., i, j] = 1.0
         dp[5], dg[6, ..., 0], dg[7, ..., 1] = 1.0, 1.0, 1.0
-        C = np.concatenate([self._flat(forms.dstress(H, p, s.lam, s.mu, dH, dp, kin)),
-                            forms.dflux(H, gp, dH, dg, kin),
-                            -forms.dsource(H, p, Lp, s.Y, dH, dp, kin)[..., None]], -1)     # (8, nc, nq, 9)
+        at = None if kin == "small" else forms.at_state(H, dH)
+        C = np.concatenate([self._flat(forms.dstress(H, p, s.lam, s.mu, dH, dp, kin, at)),
+                            forms.dflux(H, gp, dH, dg, kin, at),
+                            -forms.dsource(H, p, Lp, s.Y, dH, dp, kin, at)[..., None]], -1)     # (8, nc, nq, 9)
         return np.moveaxis(C, 0, -1)
 
     def _maps(self, sl):

@@ -27,7 +27,7 @@ import numpy as np
 
 from edema_verify import physics3d as ph
 
-__all__ = ["axisym_gradient", "axisym_vector", "flux", "dflux", "source", "dsource", "stress", "dstress",
+__all__ = ["axisym_gradient", "axisym_vector", "at_state", "flux", "dflux", "source", "dsource", "stress", "dstress",
            "robin_factor", "drobin_factor", "contract", "dot"]
 
 
@@ -72,6 +72,19 @@ def _F(H):
     return ph.eye_like(H) + H
 
 
+def at_state(H, dH=None) -> dict:
+    """The kinematic pieces the finite-strain forms share at H: F, cof F =: C, J − 1, J, and along
+    ``dH`` (any leading axes broadcasting against H's) dC and dJ = C : dH. Computed once and passed
+    as ``at`` to :func:`dflux`, :func:`dsource`, :func:`dstress`, which compute them otherwise."""
+    F = _F(H)
+    C = ph.cofactor(F)
+    Jm1 = ph.det_minus_one(H)
+    out = {"F": F, "C": C, "Jm1": Jm1, "J": 1 + Jm1}
+    if dH is not None:
+        out["dC"], out["dJ"] = _dcof(F, dH), contract(C, dH)
+    return out
+
+
 # ---- mass ---------------------------------------------------------------
 def flux(H, gp, kinematics):
     """Q = J F⁻¹F⁻ᵀ ∇p (small strain: ∇p)."""
@@ -81,15 +94,12 @@ def flux(H, gp, kinematics):
     return _mv(ph.transpose(C), _mv(C, gp)) / np.asarray(1 + ph.det_minus_one(H))[..., None]
 
 
-def dflux(H, gp, dH, dgp, kinematics):
-    """dQ along (dH, d∇p)."""
+def dflux(H, gp, dH, dgp, kinematics, at=None):
+    """dQ along (dH, d∇p) (``at``: :func:`at_state` of (H, dH))."""
     if kinematics == "small":
         return dgp
-    F = _F(H)
-    C = ph.cofactor(F)
-    J = 1 + ph.det_minus_one(H)
-    dC = _dcof(F, dH)
-    dJ = contract(C, dH)
+    at = at_state(H, dH) if at is None else at
+    C, J, dC, dJ = at["C"], at["J"], at["dC"], at["dJ"]
     Cg = _mv(C, gp)
     out = _mv(ph.transpose(dC), Cg) + _mv(ph.transpose(C), _mv(dC, gp)) + _mv(ph.transpose(C), _mv(C, dgp))
     return out / np.asarray(J)[..., None] - _mv(ph.transpose(C), Cg) * np.asarray(dJ / J ** 2)[..., None]
@@ -102,12 +112,12 @@ def source(H, p, Lp, Y, kinematics):
     return (1 + ph.det_minus_one(H)) * Lp * (Y - p)
 
 
-def dsource(H, p, Lp, Y, dH, dp, kinematics):
-    """ds along (dH, dp)."""
+def dsource(H, p, Lp, Y, dH, dp, kinematics, at=None):
+    """ds along (dH, dp) (``at``: :func:`at_state` of (H, dH))."""
     if kinematics == "small":
         return -Lp * dp
-    J = 1 + ph.det_minus_one(H)
-    dJ = contract(ph.cofactor(_F(H)), dH)
+    at = at_state(H, dH) if at is None else at
+    J, dJ = at["J"], at["dJ"]
     return Lp * (dJ * (Y - p) - J * dp)
 
 
@@ -120,17 +130,13 @@ def stress(H, p, lam, mu, kinematics):
     return P - _s(p) * ph.cofactor(_F(H))
 
 
-def dstress(H, p, lam, mu, dH, dp, kinematics):
-    """dT along (dH, dp). Finite: P = μ F − μ cof F / J + λ (J − 1) cof F, so
-    dP = μ dH − μ (dcof/J − cof dJ/J²) + λ (dJ cof + (J − 1) dcof)."""
+def dstress(H, p, lam, mu, dH, dp, kinematics, at=None):
+    """dT along (dH, dp) (``at``: :func:`at_state` of (H, dH)). Finite: P = μ F − μ cof F / J
+    + λ (J − 1) cof F, so dP = μ dH − μ (dcof/J − cof dJ/J²) + λ (dJ cof + (J − 1) dcof)."""
     if kinematics == "small":
         return ph.first_piola(dH, lam, mu, "small") - _s(dp) * ph.eye_like(dH)
-    F = _F(H)
-    C = ph.cofactor(F)
-    dC = _dcof(F, dH)
-    Jm1 = ph.det_minus_one(H)
-    J = 1 + Jm1
-    dJ = contract(C, dH)
+    at = at_state(H, dH) if at is None else at
+    C, dC, Jm1, J, dJ = at["C"], at["dC"], at["Jm1"], at["J"], at["dJ"]
     dP = mu * dH - mu * (dC / _s(J) - C * _s(dJ / J ** 2)) + lam * (C * _s(dJ) + _s(Jm1) * dC)
     return dP - _s(dp) * C - _s(p) * dC
 

@@ -34,11 +34,32 @@ import scipy.sparse as sp
 
 from edema_verify.meshing import AXIS, OUTER, grad_monomials, monomials
 
-__all__ = ["PatchRecovery", "patch_weights", "weighted_pinv"]
+__all__ = ["PatchRecovery", "fit_patches", "layout", "patch_weights", "recovery_nodes", "weighted_pinv"]
 
 _EDGES = ((0, 1), (1, 2), (0, 2))         # scikit-fem's local edges of a triangle (P2 edge dofs 3, 4, 5)
 _COND = 1e-8                              # smallest singular value ratio of an accepted fit
 WIDTH = 0.5                               # Gaussian weights exp(−d²/(2 (WIDTH h)²)) of the patch nodes
+
+
+def recovery_nodes(dofs, region):
+    """The recovery nodes, one per (dof, region) pair (a dof on an interface has one per side): for
+    ``dofs`` (nloc, nel) and the elements' ``region`` (nel,), (element_nodes (nloc, nel) indexing
+    them, node_dof, node_region)."""
+    nreg = int(np.max(region)) + 1
+    key = np.asarray(dofs, dtype=np.int64) * nreg + np.asarray(region)[None, :]
+    uniq, inv = np.unique(key.ravel(), return_inverse=True)
+    return inv.reshape(np.shape(dofs)), uniq // nreg, uniq % nreg
+
+
+def layout(rec, dofs, region, nd: int, degree: int, powers) -> int:
+    """The attributes a patch recovery in any dimension shares: degree, nd, the recovery nodes
+    (:func:`recovery_nodes`), nrec, the fit's monomial ``powers`` of degree k + 1 and the jump
+    term's of degree k − 1. Returns the number of regions."""
+    rec.degree, rec.nd = degree, nd
+    rec.element_nodes, rec.node_dof, rec.node_region = recovery_nodes(dofs, region)
+    rec.nrec = rec.node_dof.size
+    rec.powers, rec.jump_powers = powers(degree + 1), powers(degree - 1)
+    return int(np.max(region)) + 1
 
 
 def patch_weights(dist, h):
@@ -58,6 +79,35 @@ def weighted_pinv(V, sw):
     return C, good
 
 
+def fit_patches(rec, X, nodes, verts, regions, jump) -> np.ndarray:
+    """The weighted least-squares fits of a patch recovery ``rec`` in any dimension d for ``verts``,
+    row i of the CSR ``nodes`` the patch nodes of verts[i], batched by patch size. Each
+    well-conditioned batch becomes a group (node indices, the map C to fit coefficients, centres,
+    radii h, jump) of ``rec._groups``, indexed by ``rec._where[vertex, region]`` for each of
+    ``regions``; ``rec._basis(D, h, P, jump)`` is the fit basis at offsets D and nodes P (m, n, d).
+    Returns which fits are well conditioned."""
+    sizes = np.diff(nodes.indptr)
+    ok = np.zeros(verts.size, bool)
+    nc = len(rec.powers) + (0 if jump is None else len(rec.jump_powers))
+    for n in np.unique(sizes):
+        g = np.flatnonzero(sizes == n)
+        if n < nc:
+            continue
+        idx = nodes.indices[nodes.indptr[g][:, None] + np.arange(n)[None, :]]             # (m, n)
+        c0 = X[:, verts[g]].T                                                             # (m, d)
+        P = X[:, idx].transpose(1, 2, 0)                                                  # (m, n, d)
+        D = P - c0[:, None, :]
+        dist = np.linalg.norm(D, axis=-1)
+        h = np.max(dist, axis=1)
+        C, good = weighted_pinv(rec._basis(D, h, P, jump), patch_weights(dist, h))
+        j = np.flatnonzero(good)
+        for r in regions:
+            rec._where[verts[g[j]], r] = np.stack([np.full(j.size, len(rec._groups)), np.arange(j.size)], -1)
+        rec._groups.append((idx[j], C[j], c0[j], h[j], jump))
+        ok[g] = good
+    return ok
+
+
 def _powers(k):
     return [(a, n - a) for n in range(k + 1) for a in range(n, -1, -1)]
 
@@ -70,21 +120,12 @@ class PatchRecovery:
     e is Σ_l N_l · nodal[:, element_nodes[l, e]] with the element's own shape functions N_l."""
 
     def __init__(self, mesh, basis, degree: int):
-        self.degree = degree
         self._ref = np.asarray(basis.elem.doflocs, dtype=float)     # (nloc, 2) reference nodes
         dofs = np.asarray(basis.element_dofs)                       # (nloc, nel)
         X = np.asarray(basis.doflocs, dtype=float)                  # (2, nd)
         nd, nel = X.shape[1], dofs.shape[1]
         region = np.asarray(mesh.region)
-        nreg = int(region.max()) + 1
-        self.nd = nd
-        key = dofs * nreg + region[None, :]                         # recovery nodes: (dof, region) pairs
-        uniq, inv = np.unique(key.ravel(), return_inverse=True)
-        self.element_nodes = inv.reshape(dofs.shape)
-        self.node_dof, self.node_region = uniq // nreg, uniq % nreg
-        self.nrec = uniq.size
-        self.powers = _powers(degree + 1)
-        self.jump_powers = _powers(degree - 1)
+        nreg = layout(self, dofs, region, nd, degree, _powers)
         nc = len(self.powers)
         f, curve = np.asarray(mesh.facets), np.asarray(mesh.facet_curve)
         outer = np.zeros(nd, bool)
@@ -124,48 +165,23 @@ class PatchRecovery:
             bad = np.zeros(verts.size, bool)
             for lev in np.unique(level):
                 sel = np.flatnonzero(level == lev)
-                bad[sel] = ~self._fit(X, sets[lev], verts[sel], regions, jump)
+                bad[sel] = ~fit_patches(self, X, sets[lev][verts[sel]], verts[sel], regions, jump)
             verts, level = verts[bad], level[bad] + 1
             if np.any(level > 2):
                 raise ValueError(f"gradient recovery: no well-conditioned patch around vertices "
                                  f"{X[:, verts[level > 2][:3]].T.tolist()}")
 
-    def _basis(self, D, h, jump, P):
-        """Fit basis at the patch nodes (m, n, ncoef): monomials of the scaled offsets D (m, 2, n),
+    def _basis(self, D, h, P, jump):
+        """Fit basis at the patch nodes (m, n, ncoef): monomials of the scaled offsets D (m, n, 2),
         and for an interface patch χψ̃²·(monomials of degree k − 1) at the node positions P."""
-        xi, eta = D[:, 0] / h[:, None], D[:, 1] / h[:, None]
+        xi, eta = D[..., 0] / h[:, None], D[..., 1] / h[:, None]
         V = monomials(xi, eta, self.powers)
         if jump is None:
             return V
         zc, a, _ = jump
-        psi = (P[:, 0] ** 2 + (P[:, 1] - zc) ** 2 - a * a) / (2.0 * a * h[:, None])
+        psi = (P[..., 0] ** 2 + (P[..., 1] - zc) ** 2 - a * a) / (2.0 * a * h[:, None])
         chi = (psi < 0).astype(float)
         return np.concatenate([V, (chi * psi * psi)[..., None] * monomials(xi, eta, self.jump_powers)], -1)
-
-    def _fit(self, X, nodes, verts, regions, jump):
-        """Least-squares fits (batched by patch size) for ``verts``; returns which succeeded."""
-        lists = [nodes.indices[nodes.indptr[v]:nodes.indptr[v + 1]] for v in verts]
-        sizes = np.array([len(l) for l in lists])
-        ok = np.zeros(verts.size, bool)
-        nc = len(self.powers) + (0 if jump is None else len(self.jump_powers))
-        for n in np.unique(sizes):
-            g = np.flatnonzero(sizes == n)
-            if n < nc:
-                continue
-            idx = np.stack([lists[i] for i in g])                  # (m, n)
-            c0 = X[:, verts[g]].T[:, :, None]                       # (m, 2, 1)
-            P = X[:, idx].transpose(1, 0, 2)                        # (m, 2, n)
-            D = P - c0
-            dist = np.hypot(D[:, 0], D[:, 1])                      # (m, n)
-            h = np.max(dist, axis=1)                                # (m,)
-            sw = patch_weights(dist, h)
-            C, good = weighted_pinv(self._basis(D, h, jump, P), sw)
-            j = np.flatnonzero(good)
-            for r in regions:
-                self._where[verts[g[j]], r] = np.stack([np.full(j.size, len(self._groups)), np.arange(j.size)], -1)
-            self._groups.append((idx[j], C[j], c0[j, :, 0], h[j], jump))
-            ok[g] = good
-        return ok
 
     def _target_gradients(self, x, c0, h, jump, lesion_side):
         """∇ of the fit basis at targets x (nt, 2) of patches (c0, h): (nt, 2, ncoef)."""

@@ -7,9 +7,9 @@ the recovered gradient G_h v is a continuous P_k field *per region* (tissue, eac
   per side, since ∇p and ∇u jump there (Lp jumps);
 * for every vertex x_v of region r, the polynomial φ of degree k + 1 (10 or 20 monomials in the
   offsets scaled by the patch radius h_v) fits by weighted least squares the nodal values of the
-  nodes of region r's elements in one ring around x_v (Gaussian weights,
-  :func:`~edema_verify.backends.recovery.patch_weights`, the 2-D module's fit kernel
-  :func:`~edema_verify.backends.recovery.weighted_pinv`). Patches never mix regions; a vertex on
+  nodes of region r's elements in one ring around x_v (the 2-D module's batched fits,
+  :func:`~edema_verify.backends.recovery.fit_patches`, Gaussian weights). Patches never mix
+  regions (but for the two-sided lesion-surface fits below); a vertex on
   the outer sphere or on a region interface (its patch is one-sided), or whose ring has fewer
   than ``ncoef + 6`` nodes, uses two rings; an ill-conditioned fit one more ring.
   G_h v(x_v) = ∇φ(x_v);
@@ -28,7 +28,7 @@ import scipy.sparse as sp
 
 from edema_verify.meshing3d import EDGES
 
-from .recovery import patch_weights, weighted_pinv
+from .recovery import fit_patches, layout
 
 __all__ = ["TetRecovery", "powers3", "monomials3", "grad_monomials3"]
 
@@ -73,17 +73,8 @@ class TetRecovery:
     def __init__(self, dofs, X, region, degree: int, boundary, surfaces=None):
         dofs, X, region = np.asarray(dofs), np.asarray(X, dtype=float), np.asarray(region)
         surfaces = surfaces or {}
-        self.degree = degree
         nd, nel = X.shape[1], dofs.shape[1]
-        nreg = int(region.max()) + 1
-        self.nd = nd
-        key = dofs.astype(np.int64) * nreg + region[None, :]
-        uniq, inv = np.unique(key.ravel(), return_inverse=True)
-        self.element_nodes = inv.reshape(dofs.shape)
-        self.node_dof, self.node_region = uniq // nreg, uniq % nreg
-        self.nrec = uniq.size
-        self.powers = powers3(degree + 1)
-        self.jump_powers = powers3(degree - 1)
+        nreg = layout(self, dofs, region, nd, degree, powers3)
         nc = len(self.powers)
         vert = dofs[:4]
         V = sp.csr_matrix((np.ones(4 * nel), (np.repeat(np.arange(nel), 4), vert.T.ravel())), shape=(nel, nd))
@@ -138,7 +129,7 @@ class TetRecovery:
                 R = R1[verts[sel]]
                 for _ in range(lev):
                     R = sp.csr_matrix((R @ Vr) @ Vr.T)
-                bad[sel] = ~self._fit(X, sp.csr_matrix(R @ Br), verts[sel], regions, jump)
+                bad[sel] = ~fit_patches(self, X, sp.csr_matrix(R @ Br), verts[sel], regions, jump)
             verts, level = verts[bad], level[bad] + 1
             if np.any(level > 2):
                 raise ValueError(f"3-D gradient recovery: no well-conditioned patch around vertices "
@@ -161,30 +152,6 @@ class TetRecovery:
         psi, _ = self._psi(P, h[:, None], jump)
         chi = (psi < 0).astype(float)
         return np.concatenate([V, (chi * psi * psi)[..., None] * monomials3(Ds, self.jump_powers)], -1)
-
-    def _fit(self, X, nodes, verts, regions, jump):
-        """Least-squares fits for ``verts`` (patch node lists: the rows of ``nodes``), batched by
-        patch size; returns which are well conditioned."""
-        sizes = np.diff(nodes.indptr)
-        ok = np.zeros(verts.size, bool)
-        nc = len(self.powers) + (0 if jump is None else len(self.jump_powers))
-        for n in np.unique(sizes):
-            g = np.flatnonzero(sizes == n)
-            if n < nc:
-                continue
-            idx = nodes.indices[(nodes.indptr[g][:, None] + np.arange(n)[None, :])]          # (m, n)
-            c0 = X[:, verts[g]].T                                                          # (m, 3)
-            P = X[:, idx].transpose(1, 2, 0)                                               # (m, n, 3)
-            D = P - c0[:, None, :]
-            dist = np.linalg.norm(D, axis=-1)
-            h = np.max(dist, axis=1)
-            C, good = weighted_pinv(self._basis(D, h, P, jump), patch_weights(dist, h))
-            j = np.flatnonzero(good)
-            for r in regions:
-                self._where[verts[g[j]], r] = np.stack([np.full(j.size, len(self._groups)), np.arange(j.size)], -1)
-            self._groups.append((idx[j], C[j], c0[j], h[j], jump))
-            ok[g] = good
-        return ok
 
     def _targets(self, X, dofs, region):
         """Per fitted group: the recovery nodes its patches feed, with the gradient of the fit basis

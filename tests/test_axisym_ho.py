@@ -141,7 +141,7 @@ def test_p4_certifies_1e6_with_effectivities_between_1_and_10(d):
     """Small strain, a = 0.2, Γ̄ = 1, --tol 1e-6: certified at d = 0 (level 3, then a predicted pair at
     n = 10, 3e5 unknowns), 0.3 (the pair from level 2) and 0.6 (level 3), and every estimate is at least
     its true error against the exact reference; the fields, values and outflow at most 10 × it (measured
-    1.3–9.6; the outflow's rounding floor EST_ROUND allowed for). The periphery maxima of a pair are
+    1.7–7.3; the outflow's rounding floor EST_ROUND allowed for). The periphery maxima of a pair are
     floored at MAX_FLOOR_HO × the pair's difference (a pair has no ratio of its own, and at d = 0 a ridge
     maximum converges irregularly: without the floor its estimate was 0.35 × its true error), measured
     up to 29 × their true errors, which are then at most 2.3 % of tol: for them only est ≤ tol."""

@@ -77,12 +77,12 @@ lesion: n = 2 and n = 5 give the same errors, so P3/P4 use n = 2 and a/4 at the 
 (``base_n``), so a predicted pair (a grid within one doubling costs less as a pair in 2-D:
 ``certify_steady(dim=2)``) is finer at the circle too. The periphery floor applies only where the
 last ratio exceeds 2^(q+½) (a crossing) or is unknown (a pair), at ``MAX_FLOOR_HO`` × the last
-difference. P4 small strain certifies 1e-6 (a = 0.2, Γ̄ = 1) at d = 0.3 and 0.6 from the level-2
-triple and a pair at n = 10 (3e5 unknowns) in 6–8 s quiet, at d = 0 after level 3 in 13–15 s
-(each level's gradient recovery is built in a background thread while its linear solves run,
-:meth:`MeridianSystem.prefetch_recovery`); finite strain in 41 s (d = 0.6), 49 s (0.3), 80 s (0):
-one coupled Jacobian per level (:meth:`MeridianSystem.coupled_jacobian`) factorised by SuperLU, the
-LU about half of each level's time. P3 certifies 1e-5 at level 4 (6.2e5 unknowns, estimate 7.7e-7,
+difference. P4 small strain certifies 1e-6 (a = 0.2, Γ̄ = 1, quiet) at d = 0.3 from the level-2
+triple and a pair at n = 10 (3e5 unknowns) in 8–9 s, at d = 0.6 at level 3 in 7 s, at d = 0 after
+level 3 and a pair in 15 s (each level's gradient recovery is built in a background thread while
+its linear solves run, :meth:`MeridianSystem.prefetch_recovery`); finite strain in 36 s (d = 0.3),
+29 s (0.6), 68 s (0): one coupled Jacobian per level (:meth:`MeridianSystem.coupled_jacobian`)
+factorised by SuperLU, the LU about half of each level's time. P3 certifies 1e-5 at level 4 (6.2e5 unknowns, estimate 7.7e-7,
 ÷ true error 1.15–2.93) in 38 s; on the n = 4, a/3 meshes its principal compressive stress maximum
 stalled near 1e-6 (true error 1.9e-6 → 1.2e-6 from level 2 to 3 while the difference was 7.7e-7),
 so P3 is offered for tolerances down to 1e-5 only.

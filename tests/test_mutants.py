@@ -718,19 +718,24 @@ def test_certify_steady_within_one_doubling_pairs_in_2d_and_doubles_in_1d(dim):
     assert sol.error_estimate["relative"] <= tol and c * g.grids()[-1] ** -4.5 <= sol.error_estimate["u"]
 
 
-@pytest.mark.parametrize("dim", [1, 2])
-def test_certify_steady_doubles_in_2d_where_the_doubled_grid_meets_tol_for_less(dim):
+@pytest.mark.parametrize("dim, ratio", [(1, 18.0), (2, 18.0), (2, 21.2)])
+def test_certify_steady_doubles_in_2d_where_the_doubled_grid_meets_tol_for_less(dim, ratio):
     """The first triple's estimate 18 tol (order 4.5): the grid for tol/2 is a factor 36^(1/4.5) = 2.22
     beyond the 40-cell one, past one doubling, so 1-D jumps to the predicted pair; on 2-D grids the
     doubled grid is predicted at 18 tol/2^4.5 = 0.8 tol and costs 4 against the pair's 1.25·2.22² = 6.2,
-    so it doubles, and the triple (20, 40, 80) certifies."""
+    so it doubles, and the triple (20, 40, 80) certifies. At 21.2 tol (factor 2.30, the doubled grid
+    at 0.94 tol) it still doubles: the bound 2·MARGIN^(1/order) is 2.33 at the plain answer's order
+    4.5 (2.27 at 5.5, the extrapolated answer's order + 1). The answer's setup time is the sum over
+    every grid solved."""
     from edema_verify.certify import _doubling_preferred
     assert _doubling_preferred(2.22, 2, 4.5) and not _doubling_preferred(2.22, 1, 4.5)
     assert not _doubling_preferred(2.4, 2, 4.5)                       # the doubled grid would miss tol
+    assert _doubling_preferred(2.30, 2, 4.5) and not _doubling_preferred(2.30, 2, 5.5)
     c = 1e-3
     g = _Steady(lambda N: c * N ** -4.5)
-    tol = 1.5 * c * (20.0 ** -4.5 - 40.0 ** -4.5) / (2.0 ** 4.5 - 1.0) / 18.0
+    tol = 1.5 * c * (20.0 ** -4.5 - 40.0 ** -4.5) / (2.0 ** 4.5 - 1.0) / ratio
     sol = g.certify(tol, order=4.5, dim=dim)
+    assert sol.setup_time == sum(2.0 ** -(8 + i) for i in range(len(g.calls)))
     kinds = [x["kind"] for x in sol.error_estimate["details"]["history"]]
     if dim == 2:
         assert [(n, lv) for n, lv, _ in g.calls] == [(10, 0), (10, 1), (10, 2), (10, 3)] and kinds == ["triple"] * 2
@@ -754,6 +759,23 @@ def test_certify_steady_a_pair_keeps_the_noise_amplitude_of_a_noisy_quantity():
     assert sol.error_estimate["p"] >= 1.5 * 1e-6 * (1 - 1e-6)
 
 
+def test_certify_steady_a_regular_quantity_under_asymptotic_order_is_scaled_in_the_prediction():
+    """With asymptotic_order 4 (ρ ≥ 2^3.5 = 11.3) a small p whose differences fall at ratio 13 is
+    asymptotic, not noise, also where the pair is predicted: its estimate 1.5 d₂/12 is scaled to the
+    pair's grid and halved (8.3e-9 here). Classified by the order's own 2^4 = 16 instead it would be
+    noise there and keep 1.5 d₂/12 = 3.75e-8 unscaled."""
+    c = 1e3
+    ep = {10: 4.2e-6, 20: 3e-7, 40: 0.0}
+    g = _Steady(lambda N: c * N ** -4.5, lambda N: ep.get(N, 0.0))
+    est1 = 1.5 * c * (20.0 ** -4.5 - 40.0 ** -4.5) / (2.0 ** 4.5 - 1.0)
+    sol = g.certify(est1 / 1.1, order=4.5, dim=2, asymptotic_order=4.0)
+    h = sol.error_estimate["details"]["history"]
+    assert [x["kind"] for x in h] == ["triple", "predicted pair"] and h[0]["asymptotic"]
+    n_b = g.calls[3][0]
+    scaled = 1.5 * 3e-7 / 12.0 * (40.0 / (2.0 * n_b)) ** 4.5 / 2.0
+    assert sol.error_estimate["p"] == pytest.approx(scaled, rel=1e-3)
+
+
 def test_certify_steady_asymptotic_order_sets_the_asymptotic_test_only():
     """``asymptotic_order``: with order 4.5 (a measured rate) the asymptotic test is ρ ≥ 2^4 = 16; a
     sequence at ratio 14 (order 3.81) is not asymptotic, so the levels go on to the cap. Stated at
@@ -770,6 +792,22 @@ def test_certify_steady_asymptotic_order_sets_the_asymptotic_test_only():
     assert [(n, lv) for n, lv, _ in g.calls] == [(10, 0), (10, 1), (10, 2)] and h[0]["asymptotic"]
     assert h[0]["rho"] == pytest.approx(14.0, rel=1e-3)
     assert c * 40.0 ** -q <= sol.error_estimate["u"] <= tol
+
+
+def test_certify_steady_extrapolated_estimate_at_order_3():
+    """The extrapolated answer's estimate is SAFETY_EXT |E₁ − E₂|/(2^p − 1) at the stated order p
+    (p = 3, where 2^p and 2p differ): for S_N = (1 + e(N)) × exact, e = N⁻³ + 10 N⁻⁴, the triple
+    (10, 20, 40) is asymptotic (ratio 10.8), E_N = S_N + (S_N − S_{N/2})/7, and u's relative
+    difference is |f₁ − f₂|/f₂: 1.2e-5 ≤ tol = 1.5e-5 < 1.25 |f₁ − f₂|/f₂/5."""
+    from edema_verify.certify import SAFETY_EXT
+    e = lambda N: N ** -3.0 + 10.0 * N ** -4.0
+    fE = lambda N: 1.0 + e(N) + (e(N) - e(N / 2)) / 7.0
+    g = _Steady(e)
+    sol = g.certify(1.5e-5, extrapolate=True, order=3.0)
+    est = sol.error_estimate
+    assert est["method"].startswith("richardson-extrapolated") and [(n, lv) for n, lv, _ in g.calls] == [
+        (10, 0), (10, 1), (10, 2)]
+    assert est["u"] == pytest.approx(SAFETY_EXT * abs(fE(20) - fE(40)) / fE(40) / 7.0, rel=1e-6)
 
 
 def test_certify_steady_a_lucky_pair_is_bounded_by_its_prediction():
@@ -959,9 +997,11 @@ def test_certify_dynamic_gives_up_after_four_rtol_cuts():
     ConvergenceError naming the time error and the last rtol."""
     from edema_verify.errors import ConvergenceError
     g = _DynamicGrids(lambda N: 0.5 * N ** -2.0, lambda rtol: 0.5 * rtol ** 0.05)
-    with pytest.raises(ConvergenceError, match=r"the time error \(.*\) is not brought under tol 0.001 by rtol"):
+    with pytest.raises(ConvergenceError, match=r"the time error \(.*\) is not brought under tol 0.001 by rtol") as e:
         g.certify(1e-3)
     assert len(g.calls) == 3 + 8 and all(c[:2] == (8, 2) for c in g.calls[3:])
+    import re
+    assert float(re.search(r"time error \(([^)]*)\)", str(e.value)).group(1)) > 0.0     # the time estimate itself
 
 
 def test_certify_dynamic_cell_cap_and_its_messages():

@@ -216,6 +216,7 @@ class _FakeCertify:
     def __call__(self, backend, scene, tol, solve_level, *, n0, order, max_level, **kw):
         from edema_verify.quantities import estimate_record
         self.targets.append(tol)
+        self.kw = kw
         self.sols = [solve_level(self.n, lev, None) for lev in self.levels]
         top = self.sols[-1]
         keys = relative_differences(steady_quantities(top, probe(top)), steady_quantities(top, probe(top)))
@@ -723,3 +724,33 @@ def test_a_failed_solve_leaves_no_recovery_thread(monkeypatch):
         AxisymBackend(2).solve(scene(), n=2, level=1)
     assert len(started) == 1 and not started[0]._thread.is_alive()
     assert not [t for t in threading.enumerate() if t is started[0]._thread]
+
+
+def test_tol_driver_states_the_grid_dimension_and_the_asymptotic_order(monkeypatch):
+    """Kills xǁAxisymBackendǁ__init____mutmut_39 (no asymptotic order for P3/P4): the --tol driver hands
+    certify_steady the meridian's dimension (2: the work of doubling against a pair) and, for P3/P4, the
+    theoretical gradient order k for the asymptotic test; P1/P2 test at their certify_order."""
+    for degree, want in ((2, None), (4, 4.0)):
+        be, fake = AxisymBackend(degree), _FakeCertify(2, (0, 1))
+        _driver(monkeypatch, be, fake)
+        be._solve_tol(scene(), tol=1.0)
+        assert fake.kw["dim"] == 2 and fake.kw["asymptotic_order"] == want, (degree, fake.kw)
+
+
+def test_fixed_resolution_solve_is_the_base_mesh():
+    """Kills xǁAxisymBackendǁ_solve__mutmut_1 (default level 1): solve(n=...) without a level is level 0."""
+    s = AxisymBackend(2).solve(scene(), n=2)
+    assert s.resolution["level"] == 0 and s.resolution["n"] == 2
+
+
+def test_small_operators_and_the_small_solve_name_what_fails(monkeypatch):
+    """Kills xǁMeridianSystemǁsmall_operators__mutmut_6 and solve_small__mutmut_98 (messages dropped): the
+    small-strain operators refuse a finite-strain system by name, and a linear step that fails its
+    verification names its block and solver."""
+    fin = scene(kinematics="finite")
+    with pytest.raises(Unsupported, match="small-strain systems"):
+        axisym.MeridianSystem(fin, axisym.mesh_for(fin, 2, 0), 2, True).small_operators()
+    sc = scene()
+    monkeypatch.setattr(axisym, "FTOL", -1.0)
+    with pytest.raises(ConvergenceError, match=r"axisym: the p solve \(superlu\) is not verified"):
+        axisym.MeridianSystem(sc, axisym.mesh_for(sc, 2, 0), 2, True).solve_small()

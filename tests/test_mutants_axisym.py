@@ -754,3 +754,20 @@ def test_small_operators_and_the_small_solve_name_what_fails(monkeypatch):
     monkeypatch.setattr(axisym, "FTOL", -1.0)
     with pytest.raises(ConvergenceError, match=r"axisym: the p solve \(superlu\) is not verified"):
         axisym.MeridianSystem(sc, axisym.mesh_for(sc, 2, 0), 2, True).solve_small()
+
+
+def test_cartesian_gradient_is_du_i_dx_j_against_the_exact_reference():
+    """Kills xǁAxisymSolutionǁ_cartesian__mutmut_30 (the meridian gradient stacked along the wrong axis:
+    ∇u transposed): off-centre, eval's Cartesian ∇u[:, i, j] = ∂u_i/∂x_j agrees with the exact reference
+    to 1e-2 of its scale (measured 1.1e-3 at P2, n = 4, level 1) at points off the meridian plane, where
+    the exact gradient's antisymmetric part is 28 % of that scale, so a transposed one misses by that."""
+    from edema_verify.exact_offcentre import ExactOffCentre
+    sc = LesionScene.off_centre(0.25, 0.3, 10.0, 0.1, kinematics="small", gamma=1.0)
+    ex = ExactOffCentre.from_scene(sc)
+    s = AxisymBackend(2).solve(sc, n=4, level=1)
+    X = np.random.default_rng(1).uniform(-0.6, 0.6, size=(40, 3))
+    X = X[np.linalg.norm(X, axis=1) < 0.9]
+    G, E = s.eval(X)["grad_u"], ex.eval_cartesian(X)["grad_u"]
+    scale = np.abs(E).max()
+    assert np.abs(E - np.swapaxes(E, 1, 2)).max() > 0.2 * scale
+    assert np.abs(G - E).max() <= 1e-2 * scale

@@ -1196,9 +1196,6 @@ class AxisymBackend(Backend):
         def diff(a, b):
             P = probe(a)
             return relative_differences(steady_quantities(a, P), steady_quantities(b, P))
-
-        def ratios(d0, d):
-            return {k: d0[k] / d[k] if d[k] > 0 else math.inf for k in AxisymSolution.PERIPHERY}
         target = tol
         for _ in range(6):
             sol = certify_steady(self, scene, target, level, n0=self.tol_n, order=self.richardson_order(),
@@ -1211,7 +1208,8 @@ class AxisymBackend(Backend):
                 d = diff(prev, sol)
                 r = {}
                 if self.degree > 1 and prev2 is not None:
-                    r = ratios(diff(prev2, prev), d)
+                    d0 = diff(prev2, prev)
+                    r = {k: d0[k] / d[k] if d[k] > 0 else math.inf for k in AxisymSolution.PERIPHERY}
                 for k in AxisymSolution.PERIPHERY:
                     # P2–P4: a floor only where the last ratio is implausibly fast (> 2^(q+½): a crossing,
                     # the difference says little about the finer error) or unknown, there MAX_FLOOR_P2 (P2)

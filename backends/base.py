@@ -213,6 +213,7 @@ class Backend:
 
     certify_order = None
     dynamic_certify_order = None
+    quantity_orders = None      # per-quantity theoretical orders above certify_order (certify.richardson_estimates)
 
     def richardson_order(self, regime="steady") -> float:
         """The order the ``--tol`` Richardson estimates assume: ``certify_order`` (or
@@ -321,4 +322,4 @@ class Backend:
         return certify_steady(self, scene, tol,
                               lambda n, level, guess: self._solve(scene, n, level=level, guess=guess, **options),
                               n0=self.tol_n, order=self.richardson_order(), extrapolate=self.extrapolate,
-                              max_level=self.max_level)
+                              max_level=self.max_level, quantity_orders=self.quantity_orders)

@@ -368,11 +368,12 @@ class TetSystem:
         z33, z3, z = np.zeros((1,) + shp + (3, 3)), np.zeros((1,) + shp + (3,)), np.zeros((1,) + shp)
         G = np.broadcast_to(np.eye(3).reshape((3,) + (1,) * len(shp) + (3,)), (3,) + shp + (3,))
         last = lambda a, k: np.moveaxis(np.broadcast_to(a, (k,) + a.shape[1:]), 0, -1)
-        A = last(forms.dstress(H1, p1, s.lam, s.mu, E, z, kin), 9)                 # (.., a, b, cd)
+        at = None if kin == "small" else forms.at_state(H1, E)                  # shared by the E directions
+        A = last(forms.dstress(H1, p1, s.lam, s.mu, E, z, kin, at), 9)             # (.., a, b, cd)
         Ap = forms.dstress(H, p, s.lam, s.mu, z33[0], z[0] + 1.0, kin)            # (.., a, b)
-        QH = last(forms.dflux(H1, g1, E, z3, kin), 9)                              # (.., b, cd)
+        QH = last(forms.dflux(H1, g1, E, z3, kin, at), 9)                          # (.., b, cd)
         Qg = last(forms.dflux(H1, g1, z33, G, kin), 3)                             # (.., b, d)
-        sH = last(forms.dsource(H1, p1, L1, s.Y, E, z, kin) + z, 9)                # (.., cd)
+        sH = last(forms.dsource(H1, p1, L1, s.Y, E, z, kin, at) + z, 9)            # (.., cd)
         sp_ = forms.dsource(H, p, Lp, s.Y, z33[0], z[0] + 1.0, kin) + z[0]
         return A, Ap, QH, Qg, sH, sp_
 
@@ -862,18 +863,6 @@ class Fem3DBackend(Backend):
         self.refinement = (1, range(0, 3))
         self.max_level = 2 if degree == 2 else 3         # a P2 level 3 of the coarsest ball is ~2e6 unknowns
         self.tolerances = [3e-2, 1e-2] if degree == 2 else [1e-1, 5e-2]
-
-    def _solve_tol(self, scene, tol, times=None, **options):
-        """``--tol``: :func:`edema_verify.certify.certify_steady` on nested levels of n = ``tol_n`` at
-        ``certify_order`` with ``quantity_orders``; every quantity evaluated from the recovered
-        gradients. Not reached within ``max_level``: ConvergenceError."""
-        from edema_verify.certify import certify_steady
-        if scene.regime != "steady":
-            raise Unsupported(f"backend {self.name!r} solves steady scenes")
-        return certify_steady(self, scene, tol,
-                              lambda n, level, guess: self._solve(scene, n, level=level, guess=guess, **options),
-                              n0=self.tol_n, order=self.richardson_order(), max_level=self.max_level,
-                              quantity_orders=self.quantity_orders)
 
     def _solve(self, scene, n, level=0, guess=None, solver="auto", curved=None):
         if scene.regime != "steady":

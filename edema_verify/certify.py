@@ -186,7 +186,7 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
     history, work = [], {"setup": 0.0}
     max_cells = n0 * 2 ** max_level
     top = 2.0 ** order
-    rho_min = None if asymptotic_order is None else 2.0 ** (asymptotic_order - 0.5)
+    low = 2.0 ** ((order if asymptotic_order is None else asymptotic_order) - 0.5)   # the asymptotic test
 
     memos, solved = [], {}
 
@@ -239,7 +239,7 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
         if len(seq) < 3:
             continue
         d1, d2 = Q.diff(seq[-3], seq[-2]), Q.diff(seq[-2], seq[-1])
-        est, asym, rho = richardson_estimates(d1, d2, order, tol, rho_min=rho_min, quantity_orders=quantity_orders)
+        est, asym, rho = richardson_estimates(d1, d2, order, tol, rho_min=low, quantity_orders=quantity_orders)
         record("triple", seq, est, rho, asymptotic=all(asym.values()))
         ext_est = None
         if extrapolate and all(asym.values()):
@@ -270,7 +270,6 @@ def certify_steady(backend, scene, tol, solve_level, *, n0, order, extrapolate=F
         else:                                            # a pair ending at n_target
             n_b = max(1, int(math.ceil(n_target / 2.0)))
             # noise does not fall with the grid: its estimate is carried over unscaled
-            low = 2.0 ** (order - 0.5) if rho_min is None else rho_min
             noise = {k for k in est if _noise(d1.get(k, math.inf), d2[k], rho[k], low, tol)}
             predicted = {k: est[k] if k in noise else est[k] * (n_fin / (2.0 * n_b)) ** order for k in est}
         # a grid already solved at most REUSE above the predicted base starts the new sequence
